@@ -1,0 +1,2 @@
+//! sgdor: occlusion reasoning harness for sweet-pepper canopies.
+pub mod metrics;
