@@ -1,1 +1,20 @@
-//! Ranking and regression metrics.
+//! Ranking and regression metrics for the occlusion benchmarks.
+//!
+//! Everything here is a pure function over plain data: no I/O, no global
+//! state, so the same code scores SG-DOR, baselines and the push benchmark.
+//!
+//! Concepts, one file each:
+//! - [`ranking`]: per-query predicted ordering, NDCG@k, dominant occluder, R@k.
+//! - [`mass`]: Mass@K(Z), the share of occluding mass removed by the top Z leaves.
+//! - [`summary`]: [`RankingSummary`], an accumulator of per-query ranking metrics.
+
+pub mod mass;
+pub mod ranking;
+pub mod summary;
+
+pub use mass::{MASS_EPS, mass_at_k, mass_fraction_at_k};
+pub use ranking::{
+    QueryMetrics, RankedCandidate, dcg_at_k, dominant_in_top_k, dominant_index, evaluate_query,
+    ndcg_at_3, ndcg_at_k, predicted_order,
+};
+pub use summary::{RankingMeans, RankingSummary};
