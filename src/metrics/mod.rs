@@ -7,10 +7,12 @@
 //! - [`ranking`]: per-query predicted ordering, NDCG@k, dominant occluder, R@k.
 //! - [`mass`]: Mass@K(Z), the share of occluding mass removed by the top Z leaves.
 //! - [`summary`]: [`RankingSummary`], an accumulator of per-query ranking metrics.
+//! - [`threshold_f1`]: best F1 over all thresholds (Occl Dir F1, Edge Exist F1).
 
 pub mod mass;
 pub mod ranking;
 pub mod summary;
+pub mod threshold_f1;
 
 pub use mass::{MASS_EPS, mass_at_k, mass_fraction_at_k};
 pub use ranking::{
@@ -18,3 +20,4 @@ pub use ranking::{
     ndcg_at_3, ndcg_at_k, predicted_order,
 };
 pub use summary::{RankingMeans, RankingSummary};
+pub use threshold_f1::{BestF1, best_f1, edge_exist_f1, f1_at_threshold, occl_dir_f1};
