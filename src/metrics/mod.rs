@@ -8,16 +8,22 @@
 //! - [`mass`]: Mass@K(Z), the share of occluding mass removed by the top Z leaves.
 //! - [`summary`]: [`RankingSummary`], an accumulator of per-query ranking metrics.
 //! - [`threshold_f1`]: best F1 over all thresholds (Occl Dir F1, Edge Exist F1).
+//! - [`union_mae`]: union-occlusion MAE binned by ground-truth occlusion.
+//! - [`regression`]: MAE of 3-vectors (Δc, Δe).
 
 pub mod mass;
 pub mod ranking;
+pub mod regression;
 pub mod summary;
 pub mod threshold_f1;
+pub mod union_mae;
 
 pub use mass::{MASS_EPS, mass_at_k, mass_fraction_at_k};
 pub use ranking::{
     QueryMetrics, RankedCandidate, dcg_at_k, dominant_in_top_k, dominant_index, evaluate_query,
     ndcg_at_3, ndcg_at_k, predicted_order,
 };
+pub use regression::mae_vec3;
 pub use summary::{RankingMeans, RankingSummary};
 pub use threshold_f1::{BestF1, best_f1, edge_exist_f1, f1_at_threshold, occl_dir_f1};
+pub use union_mae::{BinMae, UnionMae, union_mae};
