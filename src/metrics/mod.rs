@@ -10,7 +10,9 @@
 //! - [`threshold_f1`]: best F1 over all thresholds (Occl Dir F1, Edge Exist F1).
 //! - [`union_mae`]: union-occlusion MAE binned by ground-truth occlusion.
 //! - [`regression`]: MAE of 3-vectors (Δc, Δe).
+//! - [`bootstrap`]: seeded percentile-bootstrap interval of a mean.
 
+pub mod bootstrap;
 pub mod mass;
 pub mod ranking;
 pub mod regression;
@@ -18,6 +20,7 @@ pub mod summary;
 pub mod threshold_f1;
 pub mod union_mae;
 
+pub use bootstrap::{MeanInterval, bootstrap_mean_ci95, bootstrap_mean_interval};
 pub use mass::{MASS_EPS, mass_at_k, mass_fraction_at_k};
 pub use ranking::{
     QueryMetrics, RankedCandidate, dcg_at_k, dominant_in_top_k, dominant_index, evaluate_query,
