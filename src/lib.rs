@@ -1,2 +1,11 @@
 //! sgdor: occlusion reasoning harness for sweet-pepper canopies.
+//!
+//! The crate follows the data flow of DESIGN.md, one module per stage:
+//! `plant -> cloud -> occlusion -> graph -> model/train -> rank -> sim -> sweep -> report`.
+//! [`dataset`] reads and writes the on-disk form of the first stages.
+
+pub mod cloud;
+pub mod dataset;
 pub mod metrics;
+pub mod plant;
+pub mod util;

@@ -1,0 +1,374 @@
+//! The generator's configuration: every randomised range is a field here, with defaults.
+//!
+//! Ranges are written `[min, max]` in TOML and sampled uniformly. Unknown keys are rejected and
+//! [`PlantConfig::validate`] names the first offending field, so a typo never silently falls
+//! back to a default. The README's "Generator defaults" table lists where each default comes from.
+
+use serde::{Deserialize, Serialize};
+
+/// A closed real interval `[min, max]`, sampled uniformly.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Span(pub f64, pub f64);
+
+impl Span {
+    /// Lower bound.
+    pub fn min(&self) -> f64 {
+        self.0
+    }
+    /// Upper bound.
+    pub fn max(&self) -> f64 {
+        self.1
+    }
+    /// Whether `x` lies in the interval (with a relative tolerance for float round-off).
+    pub fn contains(&self, x: f64) -> bool {
+        let tol = 1e-5 * self.1.abs().max(1e-3);
+        x >= self.0 - tol && x <= self.1 + tol
+    }
+}
+
+/// A closed integer interval `[min, max]`, sampled uniformly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CountSpan(pub u32, pub u32);
+
+impl CountSpan {
+    /// Lower bound.
+    pub fn min(&self) -> u32 {
+        self.0
+    }
+    /// Upper bound.
+    pub fn max(&self) -> u32 {
+        self.1
+    }
+}
+
+/// Layout of the greenhouse strip.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RowConfig {
+    /// Number of parallel rows.
+    pub rows: CountSpan,
+    /// Stems per row.
+    pub stems_per_row: CountSpan,
+    /// Distance between neighbouring stems of a row, metres.
+    pub stem_spacing: Span,
+    /// Distance between rows, metres.
+    pub row_spacing: Span,
+    /// Uniform jitter added to each stem's base position in x and y, metres (±).
+    pub position_jitter: f64,
+}
+
+impl Default for RowConfig {
+    fn default() -> Self {
+        Self {
+            rows: CountSpan(1, 2),
+            stems_per_row: CountSpan(3, 6),
+            stem_spacing: Span(0.25, 0.40),
+            row_spacing: Span(0.45, 0.60),
+            position_jitter: 0.02,
+        }
+    }
+}
+
+/// Stems: tapered, slightly curved tubes with nodes along them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StemConfig {
+    /// Height of the stem tip above the ground, metres.
+    pub height: Span,
+    /// Radius at the base, metres.
+    pub base_radius: Span,
+    /// Radius at the tip, metres.
+    pub tip_radius: Span,
+    /// Distance between successive nodes along the stem, metres.
+    pub internode: Span,
+    /// Height of the lowest node, metres.
+    pub first_node_height: Span,
+    /// Largest lateral deviation of the stem axis from vertical, as a fraction of its height.
+    pub curvature: Span,
+    /// Phyllotactic angle between successive nodes, degrees.
+    pub divergence_deg: Span,
+}
+
+impl Default for StemConfig {
+    fn default() -> Self {
+        Self {
+            height: Span(0.6, 1.4),
+            base_radius: Span(0.006, 0.010),
+            tip_radius: Span(0.0025, 0.004),
+            internode: Span(0.05, 0.09),
+            first_node_height: Span(0.12, 0.22),
+            curvature: Span(0.0, 0.06),
+            divergence_deg: Span(120.0, 160.0),
+        }
+    }
+}
+
+/// Leaves: a short petiole and an ovate or lanceolate blade.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LeafConfig {
+    /// Leaves per node.
+    pub per_node: CountSpan,
+    /// Blade length along the midrib, metres.
+    pub blade_length: Span,
+    /// Blade width over length for ovate blades.
+    pub ovate_width_ratio: Span,
+    /// Blade width over length for lanceolate blades.
+    pub lanceolate_width_ratio: Span,
+    /// Probability that a blade is lanceolate rather than ovate.
+    pub lanceolate_probability: f64,
+    /// Petiole length, metres.
+    pub petiole_length: Span,
+    /// Petiole radius, metres.
+    pub petiole_radius: Span,
+    /// Angle of the petiole above the horizontal, degrees.
+    pub elevation_deg: Span,
+    /// Total downward bend of the midrib from base to tip, degrees.
+    pub midrib_curvature_deg: Span,
+    /// Extra downward rotation of the whole blade at its base, degrees.
+    pub droop_deg: Span,
+    /// Twist of the blade about its midrib from base to tip, degrees (signed).
+    pub twist_deg: Span,
+    /// Upward curl of the blade margins, as a fraction of the half-width.
+    pub cupping: Span,
+    /// Random deviation of a leaf's azimuth from its node's phyllotactic azimuth, degrees (±).
+    pub azimuth_jitter_deg: f64,
+}
+
+impl Default for LeafConfig {
+    fn default() -> Self {
+        Self {
+            per_node: CountSpan(1, 2),
+            blade_length: Span(0.06, 0.18),
+            ovate_width_ratio: Span(0.40, 0.60),
+            lanceolate_width_ratio: Span(0.22, 0.35),
+            lanceolate_probability: 0.3,
+            petiole_length: Span(0.02, 0.05),
+            petiole_radius: Span(0.0012, 0.002),
+            elevation_deg: Span(15.0, 55.0),
+            midrib_curvature_deg: Span(10.0, 50.0),
+            droop_deg: Span(0.0, 35.0),
+            twist_deg: Span(-25.0, 25.0),
+            cupping: Span(0.0, 0.3),
+            azimuth_jitter_deg: 25.0,
+        }
+    }
+}
+
+/// Peduncles and the fruits hanging from them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FruitConfig {
+    /// Probability that a node in the fruiting zone carries a peduncle with a fruit.
+    pub probability_per_node: f64,
+    /// Fruiting zone as fractions of the stem height `[low, high]`.
+    pub zone: Span,
+    /// Fruits per stem at most.
+    pub max_per_stem: u32,
+    /// Probability that a fruit is the elongated variant.
+    pub elongated_probability: f64,
+    /// Height of a blocky (bell) fruit, metres.
+    pub height: Span,
+    /// Width (largest diameter) of a blocky fruit, metres.
+    pub width: Span,
+    /// Height of an elongated fruit, metres.
+    pub elongated_height: Span,
+    /// Width of an elongated fruit, metres.
+    pub elongated_width: Span,
+    /// Number of lobes of a fruit.
+    pub lobes: CountSpan,
+    /// Relative radial depth of the lobes.
+    pub lobe_depth: Span,
+    /// Tilt of the fruit axis from the vertical, degrees.
+    pub tilt_deg: Span,
+    /// Peduncle length along its curve, metres.
+    pub peduncle_length: Span,
+    /// Peduncle radius, metres.
+    pub peduncle_radius: Span,
+}
+
+impl Default for FruitConfig {
+    fn default() -> Self {
+        Self {
+            probability_per_node: 0.45,
+            zone: Span(0.15, 0.75),
+            max_per_stem: 4,
+            elongated_probability: 0.2,
+            height: Span(0.06, 0.11),
+            width: Span(0.05, 0.09),
+            elongated_height: Span(0.10, 0.16),
+            elongated_width: Span(0.035, 0.055),
+            lobes: CountSpan(3, 4),
+            lobe_depth: Span(0.03, 0.10),
+            tilt_deg: Span(0.0, 20.0),
+            peduncle_length: Span(0.03, 0.06),
+            peduncle_radius: Span(0.003, 0.005),
+        }
+    }
+}
+
+/// Collision checking of organ placements.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacementConfig {
+    /// Attempts per organ (the first included) before it is dropped.
+    pub max_attempts: u32,
+}
+
+impl Default for PlacementConfig {
+    fn default() -> Self {
+        Self { max_attempts: 8 }
+    }
+}
+
+/// All parameters of the procedural pepper-row generator.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    /// Strip layout.
+    pub row: RowConfig,
+    /// Stems.
+    pub stem: StemConfig,
+    /// Leaves.
+    pub leaf: LeafConfig,
+    /// Peduncles and fruits.
+    pub fruit: FruitConfig,
+    /// Collision checks.
+    pub placement: PlacementConfig,
+}
+
+/// Collects range checks and reports the first failure with its dotted field path.
+struct Check<'a> {
+    prefix: &'a str,
+    error: Option<String>,
+}
+
+impl Check<'_> {
+    fn fail(&mut self, field: &str, msg: String) {
+        if self.error.is_none() {
+            self.error = Some(format!("field `{}.{field}`: {msg}", self.prefix));
+        }
+    }
+    fn scalar(&mut self, field: &str, x: f64, lo: f64, hi: f64) {
+        if !x.is_finite() {
+            self.fail(field, format!("{x} is not a finite number"));
+        } else if x < lo || x > hi {
+            self.fail(field, format!("{x} is outside the allowed [{lo}, {hi}]"));
+        }
+    }
+    fn span(&mut self, field: &str, s: Span, lo: f64, hi: f64) {
+        self.scalar(field, s.0, lo, hi);
+        self.scalar(field, s.1, lo, hi);
+        if s.0.is_finite() && s.1.is_finite() && s.0 > s.1 {
+            self.fail(field, format!("min {} > max {}", s.0, s.1));
+        }
+    }
+    fn positive_span(&mut self, field: &str, s: Span, hi: f64) {
+        self.span(field, s, 0.0, hi);
+        if s.0 == 0.0 {
+            self.fail(field, "min must be > 0".into());
+        }
+    }
+    fn count(&mut self, field: &str, s: CountSpan, lo: u32, hi: u32) {
+        if s.0 > s.1 {
+            self.fail(field, format!("min {} > max {}", s.0, s.1));
+        } else if s.0 < lo || s.1 > hi {
+            self.fail(field, format!("[{}, {}] is outside the allowed [{lo}, {hi}]", s.0, s.1));
+        }
+    }
+}
+
+impl PlantConfig {
+    /// Checks every field; the error names the first bad field as `plant.section.field`.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut c = Check { prefix: "plant.row", error: None };
+        let r = &self.row;
+        c.count("rows", r.rows, 1, 8);
+        c.count("stems_per_row", r.stems_per_row, 1, 32);
+        c.positive_span("stem_spacing", r.stem_spacing, 5.0);
+        c.positive_span("row_spacing", r.row_spacing, 5.0);
+        c.scalar("position_jitter", r.position_jitter, 0.0, 1.0);
+        let mut err = c.error.take();
+
+        let mut c = Check { prefix: "plant.stem", error: None };
+        let s = &self.stem;
+        c.positive_span("height", s.height, 5.0);
+        c.positive_span("base_radius", s.base_radius, 0.1);
+        c.positive_span("tip_radius", s.tip_radius, 0.1);
+        c.positive_span("internode", s.internode, 1.0);
+        c.span("first_node_height", s.first_node_height, 0.0, 5.0);
+        c.span("curvature", s.curvature, 0.0, 0.5);
+        c.span("divergence_deg", s.divergence_deg, 0.0, 360.0);
+        err = err.or(c.error.take());
+
+        let mut c = Check { prefix: "plant.leaf", error: None };
+        let l = &self.leaf;
+        c.count("per_node", l.per_node, 0, 4);
+        c.positive_span("blade_length", l.blade_length, 1.0);
+        c.positive_span("ovate_width_ratio", l.ovate_width_ratio, 2.0);
+        c.positive_span("lanceolate_width_ratio", l.lanceolate_width_ratio, 2.0);
+        c.scalar("lanceolate_probability", l.lanceolate_probability, 0.0, 1.0);
+        c.positive_span("petiole_length", l.petiole_length, 0.5);
+        c.positive_span("petiole_radius", l.petiole_radius, 0.02);
+        c.span("elevation_deg", l.elevation_deg, -90.0, 90.0);
+        c.span("midrib_curvature_deg", l.midrib_curvature_deg, 0.0, 180.0);
+        c.span("droop_deg", l.droop_deg, 0.0, 90.0);
+        c.span("twist_deg", l.twist_deg, -180.0, 180.0);
+        c.span("cupping", l.cupping, 0.0, 1.0);
+        c.scalar("azimuth_jitter_deg", l.azimuth_jitter_deg, 0.0, 180.0);
+        err = err.or(c.error.take());
+
+        let mut c = Check { prefix: "plant.fruit", error: None };
+        let f = &self.fruit;
+        c.scalar("probability_per_node", f.probability_per_node, 0.0, 1.0);
+        c.span("zone", f.zone, 0.0, 1.0);
+        c.scalar("max_per_stem", f.max_per_stem as f64, 0.0, 64.0);
+        c.scalar("elongated_probability", f.elongated_probability, 0.0, 1.0);
+        c.positive_span("height", f.height, 0.5);
+        c.positive_span("width", f.width, 0.5);
+        c.positive_span("elongated_height", f.elongated_height, 0.5);
+        c.positive_span("elongated_width", f.elongated_width, 0.5);
+        c.count("lobes", f.lobes, 2, 8);
+        c.span("lobe_depth", f.lobe_depth, 0.0, 0.5);
+        c.span("tilt_deg", f.tilt_deg, 0.0, 90.0);
+        c.positive_span("peduncle_length", f.peduncle_length, 0.5);
+        c.positive_span("peduncle_radius", f.peduncle_radius, 0.05);
+        err = err.or(c.error.take());
+
+        let mut c = Check { prefix: "plant.placement", error: None };
+        if self.placement.max_attempts == 0 {
+            c.fail("max_attempts", "must be at least 1".into());
+        }
+        err = err.or(c.error.take());
+        match err {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        PlantConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn bad_values_name_their_field() {
+        let mut c = PlantConfig::default();
+        c.stem.height = Span(1.4, 0.6);
+        assert!(c.validate().unwrap_err().contains("plant.stem.height"));
+        let mut c = PlantConfig::default();
+        c.leaf.blade_length = Span(f64::NAN, 0.1);
+        assert!(c.validate().unwrap_err().contains("plant.leaf.blade_length"));
+        let mut c = PlantConfig::default();
+        c.row.position_jitter = -0.1;
+        assert!(c.validate().unwrap_err().contains("plant.row.position_jitter"));
+        let mut c = PlantConfig::default();
+        c.row.rows = CountSpan(3, 2);
+        assert!(c.validate().unwrap_err().contains("plant.row.rows"));
+    }
+}

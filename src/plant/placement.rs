@@ -1,0 +1,121 @@
+//! Collision checks for organ placement: a broad phase over accepted organs' AABBs (parry's BVH),
+//! then a narrow phase with parry's exact intersection tests.
+//!
+//! Rules: organs of different plants must not intersect; a fruit must not intersect anything
+//! except its own peduncle. Organs of one plant may touch (leaves overlap in real canopies).
+//! Fruits are tested as their convex hull, a solid that contains the fruit, so a leaf cannot hide
+//! inside a fruit unnoticed and the check is conservative.
+
+use super::mesh::OrganMesh;
+use super::organ::OrganClass;
+use parry3d::bounding_volume::Aabb;
+use parry3d::math::Pose;
+use parry3d::partitioning::Bvh;
+use parry3d::shape::{ConvexPolyhedron, Shape, TriMesh};
+
+/// An organ's collision proxy.
+pub enum Proxy {
+    /// Surface mesh (stems, leaves, peduncles).
+    Mesh(TriMesh),
+    /// Solid convex hull (fruits).
+    Hull(ConvexPolyhedron),
+}
+
+impl Proxy {
+    /// Builds the proxy for an organ of `class`; `None` for a degenerate mesh.
+    pub fn new(class: OrganClass, mesh: &OrganMesh) -> Option<Self> {
+        match class {
+            OrganClass::Fruit => ConvexPolyhedron::from_convex_hull(&mesh.vertices).map(Proxy::Hull),
+            _ => mesh.to_trimesh().map(Proxy::Mesh),
+        }
+    }
+
+    fn shape(&self) -> &dyn Shape {
+        match self {
+            Proxy::Mesh(m) => m,
+            Proxy::Hull(h) => h,
+        }
+    }
+}
+
+/// An organ proposed for placement.
+pub struct Candidate<'a> {
+    /// Plant index.
+    pub plant: u32,
+    /// Class.
+    pub class: OrganClass,
+    /// Id the organ will get, if accepted.
+    pub id: u32,
+    /// Parent id.
+    pub parent: Option<u32>,
+    /// Its mesh.
+    pub mesh: &'a OrganMesh,
+}
+
+struct Placed {
+    plant: u32,
+    class: OrganClass,
+    id: u32,
+    parent: Option<u32>,
+    proxy: Proxy,
+}
+
+/// The accepted organs of a scene under construction.
+#[derive(Default)]
+pub struct Placement {
+    bvh: Bvh,
+    placed: Vec<Placed>,
+}
+
+fn aabb_of(mesh: &OrganMesh) -> Aabb {
+    let (lo, hi) = mesh.bounds();
+    Aabb::new(lo, hi)
+}
+
+/// Whether two organs must be kept apart.
+fn must_separate(a_plant: u32, a_class: OrganClass, a_id: u32, a_parent: Option<u32>, b_plant: u32, b_class: OrganClass, b_id: u32, b_parent: Option<u32>) -> bool {
+    if a_parent == Some(b_id) || b_parent == Some(a_id) {
+        return false;
+    }
+    a_plant != b_plant || a_class == OrganClass::Fruit || b_class == OrganClass::Fruit
+}
+
+impl Placement {
+    /// Whether the candidates (placed together, e.g. a peduncle and its fruit) collide with any
+    /// accepted organ under the rules above. Candidates are not tested against each other.
+    pub fn collides(&self, candidates: &[(Candidate<'_>, &Proxy)]) -> bool {
+        for (c, proxy) in candidates {
+            let aabb = aabb_of(c.mesh);
+            for leaf in self.bvh.intersect_aabb(&aabb) {
+                let p = &self.placed[leaf as usize];
+                if !must_separate(c.plant, c.class, c.id, c.parent, p.plant, p.class, p.id, p.parent) {
+                    continue;
+                }
+                let hit = parry3d::query::intersection_test(&Pose::IDENTITY, proxy.shape(), &Pose::IDENTITY, p.proxy.shape());
+                // An unsupported pair counts as a collision: the check must stay conservative.
+                if hit.map(|h| h.intersecting).unwrap_or(true) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Records an accepted organ.
+    pub fn insert(&mut self, c: &Candidate<'_>, proxy: Proxy) {
+        let index = self.placed.len() as u32;
+        self.bvh.insert(aabb_of(c.mesh), index);
+        self.placed.push(Placed { plant: c.plant, class: c.class, id: c.id, parent: c.parent, proxy });
+    }
+}
+
+/// Whether two organ meshes intersect (surface against surface, or against a fruit's hull).
+/// Used by tests and diagnostics to check a finished scene independently of the generator's order.
+pub fn organs_intersect(a_class: OrganClass, a: &OrganMesh, b_class: OrganClass, b: &OrganMesh) -> bool {
+    let (Some(pa), Some(pb)) = (Proxy::new(a_class, a), Proxy::new(b_class, b)) else {
+        return true;
+    };
+    parry3d::query::intersection_test(&Pose::IDENTITY, pa.shape(), &Pose::IDENTITY, pb.shape())
+        .map(|h| h.intersecting)
+        .unwrap_or(true)
+}
