@@ -4,8 +4,10 @@
 //! `plant -> cloud -> occlusion -> graph -> model/train -> rank -> sim -> sweep -> report`.
 //! [`dataset`] reads and writes the on-disk form of the first stages.
 
+pub mod bench;
 pub mod cloud;
 pub mod dataset;
 pub mod metrics;
 pub mod plant;
+pub mod report;
 pub mod util;

@@ -1,1 +1,15 @@
-//! Datasets.
+//! The on-disk dataset: `manifest.json` plus one folder per scene with `scene.json`,
+//! `cloud.ply` and `meshes.ply` (formats in DESIGN.md and the README).
+//!
+//! Scene `n` of a dataset depends only on the resolved config, the dataset seed and `n`, so an
+//! interrupted run resumed with `--resume` produces the same bytes as one clean run.
+
+pub mod config;
+pub mod generate;
+pub mod manifest;
+pub mod scene_file;
+
+pub use config::{load_config_file, GeneratorConfig};
+pub use generate::{generate_dataset, GenerateOptions, GenerateReport};
+pub use manifest::{Manifest, Split};
+pub use scene_file::{load_scene, scene_dir_name, LoadedScene, SceneFile};

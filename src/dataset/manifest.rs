@@ -1,0 +1,79 @@
+//! `manifest.json`: what a dataset is and how to regenerate it.
+
+use super::config::GeneratorConfig;
+use crate::util::derive_seed;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Format tag of manifests written by this version.
+pub const MANIFEST_FORMAT: &str = "sgdor-dataset/1";
+
+/// The train/validation split, by scene index.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Split {
+    /// Training scene indices, ascending.
+    pub train: Vec<u32>,
+    /// Validation scene indices, ascending.
+    pub val: Vec<u32>,
+}
+
+impl Split {
+    /// A seeded random split with `round(n · val_fraction)` validation scenes.
+    pub fn new(n: u32, val_fraction: f64, seed: u64) -> Self {
+        let mut idx: Vec<u32> = (0..n).collect();
+        idx.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(seed, u64::MAX)));
+        let n_val = ((n as f64) * val_fraction).round() as usize;
+        let mut val = idx[..n_val.min(idx.len())].to_vec();
+        let mut train = idx[n_val.min(idx.len())..].to_vec();
+        val.sort_unstable();
+        train.sort_unstable();
+        Self { train, val }
+    }
+}
+
+/// Contents of `manifest.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Format tag, [`MANIFEST_FORMAT`].
+    pub format: String,
+    /// Crate name and version that wrote the dataset.
+    pub generator: String,
+    /// Dataset seed; scene `n` uses `derive_seed(seed, n)`.
+    pub seed: u64,
+    /// Number of scenes.
+    pub scenes: u32,
+    /// Fraction of scenes in the validation split.
+    pub val_fraction: f64,
+    /// Whether scenes carry z-buffer occlusion labels.
+    pub labels: bool,
+    /// The full resolved configuration.
+    pub config: GeneratorConfig,
+    /// Train/validation split by scene index.
+    pub split: Split,
+}
+
+impl Manifest {
+    /// The seed of scene `index`.
+    pub fn scene_seed(&self, index: u32) -> u64 {
+        derive_seed(self.seed, index as u64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_partitions_and_is_seeded() {
+        let s = Split::new(10, 0.2, 5);
+        assert_eq!(s.val.len(), 2);
+        let mut all: Vec<u32> = s.train.iter().chain(&s.val).copied().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..10).collect::<Vec<_>>());
+        assert_eq!(s, Split::new(10, 0.2, 5));
+        assert_eq!(Split::new(5, 0.0, 1).val.len(), 0);
+    }
+}

@@ -1,0 +1,3 @@
+//! The last stage: what a person looks at. Pictures of scenes now; tables and plots later.
+
+pub mod picture;

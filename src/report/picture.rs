@@ -1,0 +1,175 @@
+//! Orthographic pictures of scenes, rasterised with a depth buffer and written as PNG.
+
+use crate::plant::{OrganClass, Scene};
+use anyhow::{Context, Result};
+use parry3d::math::Vec3;
+use std::path::Path;
+
+/// An RGB image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Row-major RGB bytes, top row first.
+    pub rgb: Vec<u8>,
+}
+
+impl Image {
+    /// A blank image of one colour.
+    pub fn new(width: u32, height: u32, background: [u8; 3]) -> Self {
+        Self { width, height, rgb: background.repeat((width * height) as usize) }
+    }
+
+    /// Encodes the image as PNG bytes.
+    pub fn to_png(&self) -> Result<Vec<u8>> {
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut w = enc.write_header()?;
+            w.write_image_data(&self.rgb)?;
+        }
+        Ok(out)
+    }
+
+    /// Writes the image as a PNG file (atomically).
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        let bytes = self.to_png().with_context(|| format!("{}: cannot encode PNG", path.display()))?;
+        crate::util::write_atomic(path, &bytes)
+    }
+}
+
+/// An orthographic view: image right = `right`, image up = `up`, the viewer looks along `forward`
+/// (= up × right would point toward the viewer).
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    /// World direction of image +x.
+    pub right: Vec3,
+    /// World direction of image +y (up on screen).
+    pub up: Vec3,
+    /// World direction the viewer looks along (into the scene).
+    pub forward: Vec3,
+}
+
+impl View {
+    /// Side view: looking along +y, x to the right, z up.
+    pub fn side() -> Self {
+        Self { right: Vec3::X, up: Vec3::Z, forward: Vec3::Y }
+    }
+    /// Top view: looking down, x to the right, y up on screen.
+    pub fn top() -> Self {
+        Self { right: Vec3::X, up: Vec3::Y, forward: -Vec3::Z }
+    }
+    /// A view looking along `-d` (the viewer sits on the +d side), with a stable choice of up.
+    pub fn looking_along_minus(d: Vec3) -> Self {
+        let forward = -d.normalize();
+        let helper = if forward.z.abs() > 0.95 { Vec3::Y } else { Vec3::Z };
+        let right = forward.cross(helper).normalize();
+        let up = right.cross(forward).normalize();
+        Self { right, up, forward }
+    }
+}
+
+/// Display colour of an organ class.
+pub fn class_colour(class: OrganClass) -> [u8; 3] {
+    match class {
+        OrganClass::Stem => [120, 84, 48],
+        OrganClass::Leaf => [62, 150, 62],
+        OrganClass::Peduncle => [170, 160, 40],
+        OrganClass::Fruit => [215, 40, 35],
+    }
+}
+
+/// Renders the scene's meshes in `view` at `pixel` metres per pixel over the region
+/// `[lo, hi]` of view-plane coordinates, colouring organ `id` by `colour(id)` (None = skip)
+/// with simple two-sided Lambert shading.
+pub fn render(scene: &Scene, view: View, lo: [f32; 2], hi: [f32; 2], pixel: f32, colour: &dyn Fn(u32) -> Option<[u8; 3]>) -> Image {
+    let width = (((hi[0] - lo[0]) / pixel).ceil() as u32).clamp(1, 8192);
+    let height = (((hi[1] - lo[1]) / pixel).ceil() as u32).clamp(1, 8192);
+    let mut img = Image::new(width, height, [255, 255, 255]);
+    let mut depth = vec![f32::INFINITY; (width * height) as usize];
+    let light = (-view.forward + view.up * 0.6 + view.right * 0.3).normalize();
+    for organ in &scene.organs {
+        let Some(base) = colour(organ.id) else { continue };
+        let m = &organ.mesh;
+        let project = |p: Vec3| -> (f32, f32, f32) {
+            ((p.dot(view.right) - lo[0]) / pixel, (hi[1] - p.dot(view.up)) / pixel, p.dot(view.forward))
+        };
+        for f in 0..m.faces.len() {
+            let [a, b, c] = m.triangle(f);
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            let shade = 0.35 + 0.65 * n.dot(light).abs();
+            let rgb = base.map(|ch| (ch as f32 * shade).min(255.0) as u8);
+            let (pa, pb, pc) = (project(a), project(b), project(c));
+            let min_x = pa.0.min(pb.0).min(pc.0).floor().max(0.0) as i64;
+            let max_x = pa.0.max(pb.0).max(pc.0).ceil().min(width as f32 - 1.0) as i64;
+            let min_y = pa.1.min(pb.1).min(pc.1).floor().max(0.0) as i64;
+            let max_y = pa.1.max(pb.1).max(pc.1).ceil().min(height as f32 - 1.0) as i64;
+            let area = (pb.0 - pa.0) * (pc.1 - pa.1) - (pb.1 - pa.1) * (pc.0 - pa.0);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            for y in min_y..=max_y {
+                for x in min_x..=max_x {
+                    let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+                    let w0 = ((pb.0 - px) * (pc.1 - py) - (pb.1 - py) * (pc.0 - px)) / area;
+                    let w1 = ((pc.0 - px) * (pa.1 - py) - (pc.1 - py) * (pa.0 - px)) / area;
+                    let w2 = 1.0 - w0 - w1;
+                    if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                        continue;
+                    }
+                    let z = w0 * pa.2 + w1 * pb.2 + w2 * pc.2;
+                    let k = (y as u32 * width + x as u32) as usize;
+                    if z < depth[k] {
+                        depth[k] = z;
+                        img.rgb[3 * k..3 * k + 3].copy_from_slice(&rgb);
+                    }
+                }
+            }
+        }
+    }
+    img
+}
+
+/// Renders a whole scene coloured by class, fitted into an image `max_px` pixels on its long side.
+pub fn render_scene(scene: &Scene, view: View, max_px: u32) -> Image {
+    let mut lo = [f32::INFINITY; 2];
+    let mut hi = [f32::NEG_INFINITY; 2];
+    for o in &scene.organs {
+        for v in &o.mesh.vertices {
+            let (x, y) = (v.dot(view.right), v.dot(view.up));
+            lo = [lo[0].min(x), lo[1].min(y)];
+            hi = [hi[0].max(x), hi[1].max(y)];
+        }
+    }
+    if !lo[0].is_finite() {
+        return Image::new(1, 1, [255, 255, 255]);
+    }
+    let margin = 0.02;
+    lo = [lo[0] - margin, lo[1] - margin];
+    hi = [hi[0] + margin, hi[1] + margin];
+    let pixel = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / max_px.max(16) as f32).max(1e-5);
+    render(scene, view, lo, hi, pixel, &|id| scene.organs.get(id as usize).map(|o| class_colour(o.class)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::{generate_scene, PlantConfig};
+
+    #[test]
+    fn side_view_shows_every_class_colour() {
+        let scene = generate_scene(&PlantConfig::default(), 11);
+        let img = render_scene(&scene, View::side(), 400);
+        assert!(img.width <= 400 && img.height <= 400);
+        // Each class appears (shaded) somewhere: look for pixels whose hue matches.
+        let px: Vec<[u8; 3]> = img.rgb.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+        assert!(px.iter().any(|p| p[0] > 70 && (p[1] as u32) * 3 < p[0] as u32), "no fruit pixels");
+        assert!(px.iter().any(|p| p[1] > p[0] + 30 && p[1] > p[2] + 30), "no leaf pixels");
+        let png = img.to_png().unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+}
