@@ -62,6 +62,11 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+    /// Summarise a dataset: organs per class, points, placement rejections.
+    Summary {
+        /// Dataset folder.
+        dir: PathBuf,
+    },
     /// Print the default generator config as TOML.
     DefaultConfig,
 }
@@ -125,6 +130,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Generate { scenes, seed } } => {
             let b = sgdor::bench::bench_generate(scenes, seed)?;
             println!("{}", b.summary());
+        }
+        Command::Summary { dir } => {
+            print!("{}", dataset::summary::summarize(&dir)?.table());
         }
         Command::DefaultConfig => {
             print!("{}", toml::to_string(&GeneratorConfig::default())?);

@@ -8,6 +8,7 @@ pub mod config;
 pub mod generate;
 pub mod manifest;
 pub mod scene_file;
+pub mod summary;
 
 pub use config::{load_config_file, GeneratorConfig};
 pub use generate::{generate_dataset, GenerateOptions, GenerateReport};
