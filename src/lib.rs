@@ -7,5 +7,6 @@
 pub mod cloud;
 pub mod dataset;
 pub mod metrics;
+pub mod occlusion;
 pub mod plant;
 pub mod util;

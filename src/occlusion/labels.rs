@@ -1,0 +1,366 @@
+//! The label data structure shared by every variant, and the per-pixel bookkeeping that turns
+//! depth-ordered occluder lists into union / potential / exclusive / mass fractions.
+//!
+//! Every variant (voxel z-buffer, ray casts) only has to say, per silhouette pixel, which
+//! organs lie in front of the fruit and in what order; [`DirectionTally`] applies DESIGN.md's
+//! definitions, so the variants cannot drift apart in how they count.
+
+use super::frame::{FruitFrame, K};
+use crate::plant::{OrganClass, Scene};
+use anyhow::{bail, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Layers of the z-buffer that carry occlusion mass (DESIGN.md: Z = 3).
+pub const MASS_LAYERS: usize = 3;
+/// Potentials and masses below this are set to 0 (DESIGN.md: eps_pot = 0.02).
+pub const EPS_POT: f32 = 0.02;
+/// Leaves whose centroid is within this distance of the fruit centroid are candidates, metres.
+pub const CANDIDATE_RADIUS: f32 = 0.2;
+/// Stored fractions are rounded to this step, so JSON carries at most 6 decimals.
+pub const ROUND_STEP: f64 = 1e-6;
+
+/// Which labeller produced a label set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelVariant {
+    /// Voxel z-buffer (the training labels).
+    Zbuf,
+    /// Orthographic rays through pixel centres against the meshes.
+    OrthoJ0,
+    /// As `ortho_j0`, view direction tilted by 5° about a seeded axis.
+    OrthoJ1,
+    /// Pinhole camera 0.4 m from the fruit centre.
+    PerspJ0,
+    /// As `persp_j0`, view direction tilted by 5°.
+    PerspJ1,
+}
+
+impl LabelVariant {
+    /// All variants, z-buffer first.
+    pub const ALL: [LabelVariant; 5] = [Self::Zbuf, Self::OrthoJ0, Self::OrthoJ1, Self::PerspJ0, Self::PerspJ1];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Zbuf => "zbuf",
+            Self::OrthoJ0 => "ortho_j0",
+            Self::OrthoJ1 => "ortho_j1",
+            Self::PerspJ0 => "persp_j0",
+            Self::PerspJ1 => "persp_j1",
+        }
+    }
+
+    /// File name of a stand-alone label set, `labels_NAME.json` (the z-buffer labels also live
+    /// inside `scene.json`; this name is for every variant written separately).
+    pub fn file_name(self) -> String {
+        format!("labels_{}.json", self.name())
+    }
+
+    /// Whether the view direction is jittered (`_j1`).
+    pub fn jittered(self) -> bool {
+        matches!(self, Self::OrthoJ1 | Self::PerspJ1)
+    }
+}
+
+impl fmt::Display for LabelVariant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for LabelVariant {
+    type Err = anyhow::Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match Self::ALL.iter().find(|v| v.name() == s) {
+            Some(v) => Ok(*v),
+            None => {
+                let names: Vec<&str> = Self::ALL.iter().map(|v| v.name()).collect();
+                bail!("unknown label variant `{s}`; valid variants: {}", names.join(", "))
+            }
+        }
+    }
+}
+
+/// Labelling settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LabelParams {
+    /// Voxel size = pixel size, metres.
+    pub voxel_size: f32,
+    /// Gate for potentials and masses ([`EPS_POT`]; 0 keeps raw values).
+    pub eps_pot: f32,
+    /// Candidate radius ([`CANDIDATE_RADIUS`]).
+    pub candidate_radius: f32,
+}
+
+impl LabelParams {
+    /// DESIGN.md's settings for voxel size `voxel_size`.
+    pub fn new(voxel_size: f32) -> Self {
+        Self { voxel_size, eps_pot: EPS_POT, candidate_radius: CANDIDATE_RADIUS }
+    }
+
+    /// The same without the eps gate (raw fractions; for invariants and diagnostics).
+    pub fn raw(voxel_size: f32) -> Self {
+        Self { eps_pot: 0.0, ..Self::new(voxel_size) }
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.voxel_size.is_finite() && self.voxel_size > 0.0) {
+            bail!("voxel size {} must be positive", self.voxel_size);
+        }
+        if !(self.eps_pot.is_finite() && (0.0..1.0).contains(&self.eps_pot)) {
+            bail!("eps_pot {} must lie in [0, 1)", self.eps_pot);
+        }
+        if !(self.candidate_radius.is_finite() && self.candidate_radius >= 0.0) {
+            bail!("candidate radius {} must be non-negative", self.candidate_radius);
+        }
+        Ok(())
+    }
+}
+
+/// Labels of one candidate leaf of one fruit, per direction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeafLabels {
+    /// Leaf organ id.
+    pub leaf: u32,
+    /// Fraction of silhouette pixels the leaf occludes at any depth (eps-gated).
+    pub potential: [f32; K],
+    /// Fraction of silhouette pixels where it is the only leaf occluder (raw, never gated).
+    pub exclusive: [f32; K],
+    /// Fraction of silhouette pixels where it is among the first 3 leaf occluders (eps-gated).
+    pub mass: [f32; K],
+}
+
+/// Labels of one fruit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FruitLabels {
+    /// Fruit organ id.
+    pub fruit: u32,
+    /// Fruit centroid (the frame origin) and axes.
+    pub frame: FruitFrame,
+    /// Silhouette size in pixels per direction (the denominator of every fraction).
+    pub silhouette_px: [u32; K],
+    /// Fraction of silhouette pixels with at least one leaf occluder (any leaf of the scene).
+    pub union: [f32; K],
+    /// Fraction of silhouette pixels with any occluder (every organ class, other fruits too).
+    pub union_all: [f32; K],
+    /// Candidate leaf with the largest (gated) mass; ties → lowest id; `None` if all are 0.
+    pub dominant: [Option<u32>; K],
+    /// Candidate leaves (centroid within the candidate radius), ascending id.
+    pub candidates: Vec<LeafLabels>,
+}
+
+/// A scene's labels from one variant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneLabels {
+    /// Which labeller produced them.
+    pub variant: LabelVariant,
+    /// Voxel size = pixel size, metres.
+    pub voxel_size: f32,
+    /// The eps gate applied to potentials and masses.
+    pub eps_pot: f32,
+    /// One entry per fruit, ascending fruit id.
+    pub fruits: Vec<FruitLabels>,
+}
+
+impl SceneLabels {
+    /// The labels of fruit `id`.
+    pub fn fruit(&self, id: u32) -> Option<&FruitLabels> {
+        self.fruits.iter().find(|f| f.fruit == id)
+    }
+}
+
+/// Per-scene lookup tables every labeller needs: organ classes and, per fruit, its frame and
+/// candidate leaves.
+pub(crate) struct LabelSetup {
+    pub classes: Vec<OrganClass>,
+    pub fruits: Vec<FruitSetup>,
+}
+
+/// One fruit's frame and candidate leaves.
+pub(crate) struct FruitSetup {
+    pub id: u32,
+    pub frame: FruitFrame,
+    /// Candidate leaf ids, ascending.
+    pub candidates: Vec<u32>,
+    /// organ id → candidate index (`u32::MAX` for non-candidates).
+    pub candidate_of: Vec<u32>,
+}
+
+impl LabelSetup {
+    pub fn new(scene: &Scene, params: &LabelParams) -> Result<Self> {
+        params.validate()?;
+        for (i, o) in scene.organs.iter().enumerate() {
+            if o.id as usize != i {
+                bail!("organ at index {i} has id {}; organ ids must equal their index", o.id);
+            }
+        }
+        let classes: Vec<OrganClass> = scene.organs.iter().map(|o| o.class).collect();
+        let leaves: Vec<(u32, parry3d::math::Vec3)> =
+            scene.organs_of(OrganClass::Leaf).map(|o| (o.id, o.centroid())).collect();
+        let mut fruits = Vec::new();
+        for o in scene.organs_of(OrganClass::Fruit) {
+            let frame = super::frame::fruit_frame(scene, o.id)?;
+            let c = parry3d::math::Vec3::from_array(frame.origin);
+            let candidates: Vec<u32> = leaves
+                .iter()
+                .filter(|(_, lc)| (*lc - c).length() <= params.candidate_radius)
+                .map(|(id, _)| *id)
+                .collect();
+            let mut candidate_of = vec![u32::MAX; scene.organs.len()];
+            for (i, id) in candidates.iter().enumerate() {
+                candidate_of[*id as usize] = i as u32;
+            }
+            fruits.push(FruitSetup { id: o.id, frame, candidates, candidate_of });
+        }
+        Ok(Self { classes, fruits })
+    }
+}
+
+/// One organ in front of the fruit in one pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PixelHit {
+    /// Distance from the viewer (smaller = nearer), in the variant's own units.
+    pub dist: f32,
+    /// Organ id.
+    pub organ: u32,
+}
+
+/// Pixel counts of one fruit-direction.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DirectionTally {
+    pub silhouette: u32,
+    pub union: u32,
+    pub union_all: u32,
+    pub potential: Vec<u32>,
+    pub exclusive: Vec<u32>,
+    pub mass: Vec<u32>,
+}
+
+impl DirectionTally {
+    pub fn new(n_candidates: usize) -> Self {
+        Self { potential: vec![0; n_candidates], exclusive: vec![0; n_candidates], mass: vec![0; n_candidates], ..Default::default() }
+    }
+
+    /// Counts one silhouette pixel whose occluders are `hits`, each organ at most once
+    /// (callers guarantee it). Sorted here nearest-first, ties by organ id, so the result does
+    /// not depend on the order hits were found in.
+    pub fn add_pixel(&mut self, hits: &mut [PixelHit], classes: &[OrganClass], candidate_of: &[u32]) {
+        self.silhouette += 1;
+        if hits.is_empty() {
+            return;
+        }
+        self.union_all += 1;
+        hits.sort_unstable_by(|a, b| a.dist.total_cmp(&b.dist).then(a.organ.cmp(&b.organ)));
+        let mut leaves = 0usize;
+        let mut only = u32::MAX;
+        for h in hits.iter() {
+            if classes[h.organ as usize] != OrganClass::Leaf {
+                continue;
+            }
+            let c = candidate_of[h.organ as usize];
+            if c != u32::MAX {
+                self.potential[c as usize] += 1;
+                // Non-candidate leaves still take a layer: layers are physical surfaces.
+                if leaves < MASS_LAYERS {
+                    self.mass[c as usize] += 1;
+                }
+            }
+            if leaves == 0 {
+                only = c;
+            }
+            leaves += 1;
+        }
+        if leaves > 0 {
+            self.union += 1;
+        }
+        if leaves == 1 && only != u32::MAX {
+            self.exclusive[only as usize] += 1;
+        }
+    }
+}
+
+fn round(x: f32) -> f32 {
+    ((x as f64 / ROUND_STEP).round() * ROUND_STEP) as f32
+}
+
+fn frac(n: u32, total: u32) -> f32 {
+    if total == 0 { 0.0 } else { round(n as f32 / total as f32) }
+}
+
+/// Builds a fruit's labels from its 18 tallies: fractions, eps gate, dominant occluder.
+pub(crate) fn fruit_labels(setup: &FruitSetup, tallies: &[DirectionTally], eps_pot: f32) -> FruitLabels {
+    debug_assert_eq!(tallies.len(), K);
+    let gate = |x: f32| if x < eps_pot { 0.0 } else { x };
+    let candidates: Vec<LeafLabels> = setup
+        .candidates
+        .iter()
+        .enumerate()
+        .map(|(c, &leaf)| LeafLabels {
+            leaf,
+            potential: std::array::from_fn(|k| gate(frac(tallies[k].potential[c], tallies[k].silhouette))),
+            exclusive: std::array::from_fn(|k| frac(tallies[k].exclusive[c], tallies[k].silhouette)),
+            mass: std::array::from_fn(|k| gate(frac(tallies[k].mass[c], tallies[k].silhouette))),
+        })
+        .collect();
+    let dominant = std::array::from_fn(|k| {
+        let mut best: Option<(u32, f32)> = None;
+        // Candidates are in ascending id order, so a strict > keeps the lowest id on ties.
+        for l in &candidates {
+            if l.mass[k] > 0.0 && best.is_none_or(|(_, m)| l.mass[k] > m) {
+                best = Some((l.leaf, l.mass[k]));
+            }
+        }
+        best.map(|(id, _)| id)
+    });
+    FruitLabels {
+        fruit: setup.id,
+        frame: setup.frame,
+        silhouette_px: std::array::from_fn(|k| tallies[k].silhouette),
+        union: std::array::from_fn(|k| frac(tallies[k].union, tallies[k].silhouette)),
+        union_all: std::array::from_fn(|k| frac(tallies[k].union_all, tallies[k].silhouette)),
+        dominant,
+        candidates,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variant_names_round_trip_and_errors_list_them() {
+        for v in LabelVariant::ALL {
+            assert_eq!(v.name().parse::<LabelVariant>().unwrap(), v);
+            assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{}\"", v.name()));
+        }
+        assert_eq!(LabelVariant::PerspJ1.file_name(), "labels_persp_j1.json");
+        let e = "ortho".parse::<LabelVariant>().unwrap_err().to_string();
+        assert!(e.contains("zbuf, ortho_j0, ortho_j1, persp_j0, persp_j1"), "{e}");
+    }
+
+    #[test]
+    fn tally_counts_layers_exclusive_and_non_candidates() {
+        // Organs: 0 stem, 1..=4 leaves (4 is not a candidate), 5 fruit.
+        let classes = [OrganClass::Stem, OrganClass::Leaf, OrganClass::Leaf, OrganClass::Leaf, OrganClass::Leaf, OrganClass::Fruit];
+        let candidate_of = [u32::MAX, 0, 1, 2, u32::MAX, u32::MAX];
+        let mut t = DirectionTally::new(3);
+        let h = |dist, organ| PixelHit { dist, organ };
+        // Pixel 1: stem nearest, then non-candidate 4, then 3, 1, 2 → mass for 3 and 1 only.
+        t.add_pixel(&mut [h(5.0, 2), h(1.0, 0), h(3.0, 3), h(2.0, 4), h(4.0, 1)], &classes, &candidate_of);
+        // Pixel 2: leaf 1 alone behind a stem → exclusive.
+        t.add_pixel(&mut [h(1.0, 0), h(2.0, 1)], &classes, &candidate_of);
+        // Pixel 3: only the non-candidate leaf → union, no exclusive for anyone.
+        t.add_pixel(&mut [h(1.0, 4)], &classes, &candidate_of);
+        // Pixel 4: stem only; pixel 5: nothing.
+        t.add_pixel(&mut [h(1.0, 0)], &classes, &candidate_of);
+        t.add_pixel(&mut [], &classes, &candidate_of);
+        assert_eq!((t.silhouette, t.union, t.union_all), (5, 3, 4));
+        assert_eq!(t.potential, vec![2, 1, 1]);
+        assert_eq!(t.mass, vec![2, 0, 1]);
+        assert_eq!(t.exclusive, vec![1, 0, 0]);
+    }
+}

@@ -1,0 +1,18 @@
+//! Stage 3: direction-conditioned occlusion labels of every fruit by every leaf.
+//!
+//! * [`frame`]: the fruit-local frame and the K = 18 directions.
+//! * [`zbuffer`]: the voxel z-buffer labeller (`zbuf`, the training labels).
+//! * [`labels`]: the label data shared by all variants, and [`LabelVariant`].
+//! * [`view`]: view-plane basis and the seeded 5° jitter.
+
+pub mod frame;
+pub mod labels;
+pub mod view;
+pub mod zbuffer;
+
+#[cfg(test)]
+mod tests;
+
+pub use frame::{direction_local, direction_world, frame_from_axis, fruit_frame, FruitFrame, K};
+pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
+pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, VoxelScene};

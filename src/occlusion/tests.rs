@@ -1,0 +1,282 @@
+//! Tests of the labellers on hand-built scenes with known answers and on generated scenes.
+
+use super::labels::{LabelParams, SceneLabels};
+use super::zbuffer::label_zbuffer;
+use super::K;
+use crate::cloud::{sample_scene, CloudConfig, PointCloud};
+use crate::plant::mesh::{grid_surface, tube, OrganMesh};
+use crate::plant::{generate_scene, FruitShape, Organ, OrganClass, OrganParams, PlacementStats, PlantConfig, Scene};
+use parry3d::math::Vec3;
+
+pub(crate) const S: f32 = 0.004;
+/// Direction index of local +y; with the stem on world +x of the fruit, local = world axes.
+pub(crate) const K_PLUS_Y: usize = 2;
+pub(crate) const K_MINUS_Y: usize = 3;
+
+fn params_for(class: OrganClass) -> OrganParams {
+    match class {
+        OrganClass::Stem => OrganParams::Stem { height: 1.0, base_radius: 0.005, tip_radius: 0.005, curvature: 0.0, node_heights: vec![] },
+        OrganClass::Leaf => OrganParams::Leaf {
+            shape: crate::plant::BladeShape::Ovate,
+            blade_length: 0.1,
+            blade_width: 0.05,
+            petiole_length: 0.0,
+            petiole_radius: 0.0,
+            azimuth_deg: 0.0,
+            elevation_deg: 0.0,
+            midrib_curvature_deg: 0.0,
+            droop_deg: 0.0,
+            twist_deg: 0.0,
+            cupping: 0.0,
+        },
+        OrganClass::Peduncle => OrganParams::Peduncle { length: 0.0, radius: 0.0, azimuth_deg: 0.0 },
+        OrganClass::Fruit => OrganParams::Fruit { shape: FruitShape::Blocky, height: 0.08, width: 0.08, lobes: 4, lobe_depth: 0.0, tilt_deg: 0.0 },
+    }
+}
+
+/// A scene of hand-built organs: organ 0 is a vertical stem at world (0.3, 0, z), so every fruit
+/// at x < 0.3, y = 0 gets the world axes as its frame.
+pub(crate) fn synthetic_scene(rest: Vec<(OrganClass, OrganMesh)>) -> Scene {
+    let axis: Vec<Vec3> = (0..=10).map(|i| Vec3::new(0.3, 0.0, i as f32 * 0.1)).collect();
+    let stem_mesh = tube(&axis, &vec![0.005; axis.len()], 8, 0, true);
+    let mut organs = vec![Organ {
+        id: 0,
+        class: OrganClass::Stem,
+        plant: 0,
+        parent: None,
+        socket: axis[0],
+        skeleton: axis,
+        params: params_for(OrganClass::Stem),
+        mesh: stem_mesh,
+    }];
+    for (class, mesh) in rest {
+        let id = organs.len() as u32;
+        organs.push(Organ {
+            id,
+            class,
+            plant: 0,
+            parent: Some(0),
+            socket: mesh.vertices[0],
+            skeleton: vec![mesh.centroid()],
+            params: params_for(class),
+            mesh,
+        });
+    }
+    Scene { seed: 11, organs, stats: PlacementStats::default() }
+}
+
+/// A dense cloud: 60 samples per voxel face area leaves no voxel a surface crosses empty.
+pub(crate) fn dense_cloud(scene: &Scene) -> PointCloud {
+    sample_scene(scene, &CloudConfig { voxel_size: S as f64, samples_per_voxel_area: 60.0 })
+}
+
+/// Axis-aligned box surface `[lo, hi]`, six grid faces.
+pub(crate) fn box_mesh(lo: Vec3, hi: Vec3) -> OrganMesh {
+    let mut m = OrganMesh::default();
+    let n = 9;
+    let t = |i: usize| i as f32 / (n - 1) as f32;
+    let lerp = |a: f32, b: f32, x: f32| a + (b - a) * x;
+    for (axis, side) in [(0usize, lo.x), (0, hi.x), (1, lo.y), (1, hi.y), (2, lo.z), (2, hi.z)] {
+        m.append(&grid_surface(
+            n,
+            n,
+            |i, j| match axis {
+                0 => Vec3::new(side, lerp(lo.y, hi.y, t(i)), lerp(lo.z, hi.z, t(j))),
+                1 => Vec3::new(lerp(lo.x, hi.x, t(i)), side, lerp(lo.z, hi.z, t(j))),
+                _ => Vec3::new(lerp(lo.x, hi.x, t(i)), lerp(lo.y, hi.y, t(j)), side),
+            },
+            |_| 0,
+        ));
+    }
+    m
+}
+
+/// A flat rectangle in the plane y = `y`, spanning `x0..x1`, `z0..z1`.
+pub(crate) fn leaf_xz(y: f32, x0: f32, x1: f32, z0: f32, z1: f32) -> OrganMesh {
+    grid_surface(5, 5, |i, j| Vec3::new(x0 + (x1 - x0) * i as f32 / 4.0, y, z0 + (z1 - z0) * j as f32 / 4.0), |_| 1)
+}
+
+/// A UV sphere.
+pub(crate) fn sphere_mesh(c: Vec3, r: f32) -> OrganMesh {
+    let (rows, cols) = (49usize, 97usize);
+    grid_surface(
+        rows,
+        cols,
+        |i, j| {
+            let th = std::f32::consts::PI * i as f32 / (rows - 1) as f32;
+            let ph = std::f32::consts::TAU * j as f32 / (cols - 1) as f32;
+            c + Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * r
+        },
+        |_| 0,
+    )
+}
+
+/// The paper's Fig. 2 in voxel units: a box fruit whose +y silhouette is 20 × 20 pixels, leaf L1
+/// (nearer the fruit) over columns 0..8 and L2 over columns 4..10, both over every row: potentials
+/// 0.4 and 0.3, overlap 0.2, union 0.5, exclusives 0.2 and 0.1. Edges sit inside voxels
+/// (…·9s offsets) so no surface lies on a voxel face. Returns (scene, fruit, L1, L2).
+pub(crate) fn fig2_scene() -> (Scene, u32, u32, u32) {
+    let zc = 125.0 * S; // z = 0.5, a voxel boundary, so rows 115..135 are whole voxels
+    let fruit = box_mesh(Vec3::new(-9.9 * S, -9.9 * S, zc - 9.9 * S), Vec3::new(9.9 * S, 9.9 * S, zc + 9.9 * S));
+    let l1 = leaf_xz(15.5 * S, -9.9 * S, -2.1 * S, zc - 12.1 * S, zc + 12.1 * S);
+    let l2 = leaf_xz(25.5 * S, -5.9 * S, -0.1 * S, zc - 12.1 * S, zc + 12.1 * S);
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, l1), (OrganClass::Leaf, l2)]);
+    (scene, 1, 2, 3)
+}
+
+pub(crate) fn leaf_row(labels: &SceneLabels, fruit: u32, leaf: u32) -> Option<&super::LeafLabels> {
+    labels.fruit(fruit)?.candidates.iter().find(|l| l.leaf == leaf)
+}
+
+#[test]
+fn fig2_two_overlapping_leaves_zbuf() {
+    let (scene, f, l1, l2) = fig2_scene();
+    let cloud = dense_cloud(&scene);
+    let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(S)).unwrap();
+    let fl = labels.fruit(f).unwrap();
+    let k = K_PLUS_Y;
+    assert_eq!(fl.silhouette_px[k], 400);
+    let (a, b) = (leaf_row(&labels, f, l1).unwrap(), leaf_row(&labels, f, l2).unwrap());
+    assert!((a.potential[k] - 0.4).abs() <= 0.02, "{}", a.potential[k]);
+    assert!((b.potential[k] - 0.3).abs() <= 0.02, "{}", b.potential[k]);
+    assert!((fl.union[k] - 0.5).abs() <= 0.02, "{}", fl.union[k]);
+    assert!((a.exclusive[k] - 0.2).abs() <= 0.02 && (b.exclusive[k] - 0.1).abs() <= 0.02);
+    assert_eq!((a.mass[k], b.mass[k]), (a.potential[k], b.potential[k]));
+    assert_eq!(fl.dominant[k], Some(l1));
+    // Seen from behind (−y) the leaves are behind the fruit: nothing occludes.
+    assert_eq!(fl.union[K_MINUS_Y], 0.0);
+    assert_eq!((a.potential[K_MINUS_Y], b.potential[K_MINUS_Y]), (0.0, 0.0));
+    assert_eq!(fl.dominant[K_MINUS_Y], None);
+}
+
+#[test]
+fn leaf_behind_the_fruit_occludes_nothing_and_far_leaves_are_not_candidates() {
+    let zc = 0.5;
+    let fruit = sphere_mesh(Vec3::new(0.0, 0.0, zc), 0.03);
+    let behind = leaf_xz(-0.0502, -0.05, 0.05, zc - 0.05, zc + 0.05);
+    let far = leaf_xz(0.2502, -0.05, 0.05, zc - 0.05, zc + 0.05);
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, behind), (OrganClass::Leaf, far)]);
+    let labels = label_zbuffer(&scene, &dense_cloud(&scene), &LabelParams::new(S)).unwrap();
+    let fl = labels.fruit(1).unwrap();
+    // The far leaf covers the whole disc from +y but is no candidate; it still counts for the union.
+    assert_eq!(fl.candidates.iter().map(|l| l.leaf).collect::<Vec<_>>(), vec![2]);
+    assert_eq!(fl.union[K_PLUS_Y], 1.0);
+    assert_eq!(fl.dominant[K_PLUS_Y], None);
+    let b = leaf_row(&labels, 1, 2).unwrap();
+    assert_eq!(b.potential[K_PLUS_Y], 0.0);
+    // From −y the near leaf covers everything and the far one is behind the fruit.
+    assert_eq!(b.potential[K_MINUS_Y], 1.0);
+    assert_eq!(b.exclusive[K_MINUS_Y], 1.0);
+    assert_eq!(fl.union[K_MINUS_Y], 1.0);
+    assert_eq!(fl.dominant[K_MINUS_Y], Some(2));
+}
+
+/// Analytic: a flat square over the quadrant x > 0, z > z_c in front of a sphere occludes a
+/// quarter of its disc, within one pixel's worth (the leaf's two edges across the disc, one
+/// pixel wide, over the disc's pixel area).
+#[test]
+fn square_leaf_occludes_the_covered_fraction_of_a_sphere() {
+    let (zc, r) = (0.5f32, 0.03f32);
+    let fruit = sphere_mesh(Vec3::new(0.0, 0.0, zc), r);
+    // Edges at x = 0.0002, z = zc + 0.0002: inside voxels, close to the disc's axes.
+    let leaf = leaf_xz(0.0502, 0.0002, 0.06, zc + 0.0002, zc + 0.06);
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, leaf)]);
+    let labels = label_zbuffer(&scene, &dense_cloud(&scene), &LabelParams::new(S)).unwrap();
+    let one_pixel = 2.0 * r * S / (std::f32::consts::PI * r * r);
+    let p = leaf_row(&labels, 1, 2).unwrap().potential[K_PLUS_Y];
+    assert!((p - 0.25).abs() <= one_pixel, "potential {p}, tolerance {one_pixel}");
+    let fl = labels.fruit(1).unwrap();
+    assert_eq!(fl.union[K_PLUS_Y], p);
+    // Silhouette ≈ disc area in pixels (radius 7.5 px), dilated by under one splat radius.
+    let px = fl.silhouette_px[K_PLUS_Y] as f32;
+    let disc = std::f32::consts::PI * (r / S) * (r / S);
+    assert!(px > disc && px < std::f32::consts::PI * (r / S + 1.0).powi(2), "{px} vs {disc}");
+}
+
+pub(crate) fn generated(seed: u64) -> (Scene, PointCloud) {
+    let scene = generate_scene(&PlantConfig::default(), seed);
+    let cloud = sample_scene(&scene, &CloudConfig::default());
+    (scene, cloud)
+}
+
+/// Checks the invariants of raw (ungated) labels of any variant. `all_candidates`: every leaf
+/// of the scene is a candidate, so the union (which counts every leaf) is bounded by Σ potential;
+/// with the 0.2 m radius a non-candidate leaf can add union no potential row sees.
+pub(crate) fn check_invariants(labels: &SceneLabels, all_candidates: bool) {
+    let tol = 2e-6; // rounding of stored fractions to 1e-6
+    for f in &labels.fruits {
+        for k in 0..K {
+            let u = f.union[k];
+            assert!((0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&f.union_all[k]), "fruit {} k {k}", f.fruit);
+            assert!(u <= f.union_all[k] + tol, "fruit {} k {k}: union {u} > union_all", f.fruit);
+            let (mut sum_x, mut sum_p, mut max_p) = (0.0f32, 0.0f32, 0.0f32);
+            for l in &f.candidates {
+                for x in [l.potential[k], l.exclusive[k], l.mass[k]] {
+                    assert!((0.0..=1.0).contains(&x));
+                }
+                assert!(l.mass[k] <= l.potential[k] + tol);
+                // An exclusive pixel has the leaf as its only (so first) leaf layer.
+                assert!(l.exclusive[k] <= l.mass[k] + tol);
+                sum_x += l.exclusive[k];
+                sum_p += l.potential[k];
+                max_p = max_p.max(l.potential[k]);
+            }
+            let slack = tol * (f.candidates.len() as f32 + 1.0);
+            assert!(u + tol >= max_p, "fruit {} k {k}: union {u} < max potential {max_p}", f.fruit);
+            assert!(sum_x <= u + slack, "fruit {} k {k}: Σ exclusive {sum_x} > union {u}", f.fruit);
+            if all_candidates {
+                assert!(u <= sum_p + slack, "fruit {} k {k}: union {u} > Σ potential {sum_p}", f.fruit);
+            }
+        }
+    }
+}
+
+/// Raw parameters with every leaf of the scene a candidate.
+pub(crate) fn all_leaves_raw() -> LabelParams {
+    LabelParams { candidate_radius: 1e3, ..LabelParams::raw(S) }
+}
+
+#[test]
+fn zbuf_invariants_on_generated_scenes() {
+    for seed in [1u64, 2, 3] {
+        let (scene, cloud) = generated(seed);
+        let raw = label_zbuffer(&scene, &cloud, &LabelParams::raw(S)).unwrap();
+        assert!(!raw.fruits.is_empty());
+        check_invariants(&raw, false);
+        check_invariants(&label_zbuffer(&scene, &cloud, &all_leaves_raw()).unwrap(), true);
+        // Some occlusion exists, and the gated labels keep exclusive raw and zero small values.
+        assert!(raw.fruits.iter().any(|f| f.union.iter().any(|u| *u > 0.3)));
+        let gated = label_zbuffer(&scene, &cloud, &LabelParams::new(S)).unwrap();
+        for (g, r) in gated.fruits.iter().zip(&raw.fruits) {
+            assert_eq!(g.union, r.union);
+            for (gl, rl) in g.candidates.iter().zip(&r.candidates) {
+                assert_eq!(gl.exclusive, rl.exclusive);
+                for k in 0..K {
+                    let expect = if rl.potential[k] < 0.02 { 0.0 } else { rl.potential[k] };
+                    assert_eq!(gl.potential[k], expect);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn zbuf_is_deterministic_and_serialises() {
+    let (scene, cloud) = generated(4);
+    let a = label_zbuffer(&scene, &cloud, &LabelParams::new(S)).unwrap();
+    let b = label_zbuffer(&scene, &cloud, &LabelParams::new(S)).unwrap();
+    assert_eq!(a, b);
+    let json = serde_json::to_string(&a).unwrap();
+    let back: SceneLabels = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, a);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let (scene, mut cloud) = generated(1);
+    assert!(label_zbuffer(&scene, &cloud, &LabelParams::new(0.0)).is_err());
+    cloud.instance[0] = 100_000;
+    assert!(label_zbuffer(&scene, &cloud, &LabelParams::new(S)).is_err());
+    cloud.instance.pop();
+    assert!(label_zbuffer(&scene, &cloud, &LabelParams::new(S)).is_err());
+}

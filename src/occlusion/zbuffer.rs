@@ -1,0 +1,373 @@
+//! The voxel z-buffer labeller (variant `zbuf`, the training labels).
+//!
+//! For fruit i and direction k the scene's voxels are projected orthographically along −d_k
+//! onto the pixel grid of [`view_basis`]`(d_k)`: pixel (a, b) is the square
+//! `[a·s, (a+1)·s) × [b·s, (b+1)·s)` in view-plane coordinates `(p·u, p·v)`, anchored at the world
+//! origin, so a pixel is the same square for every fruit seen along the same direction.
+//!
+//! Choices DESIGN.md leaves open:
+//! * Voxels are splatted at their **voxel centres** `(floor(p/s) + ½)·s`, not at the stored
+//!   points: the voxel is the primitive (the stored point is only a representative inside it),
+//!   and the disc of radius s·√3/2 about the projected centre then contains the projection of the
+//!   whole voxel cube, which is what makes closed surfaces hole-free.
+//! * A disc covers the pixels whose **centre** lies in it (closed disc).
+//! * Depth is `centre · d` (larger = nearer the viewer). An organ occludes a pixel when one of
+//!   its voxels covering it is nearer than the fruit's nearest voxel there by more than
+//!   [`DEPTH_TOLERANCE`]·s. Voxel centres are computed identically for all organs, so a voxel
+//!   shared by the fruit and e.g. its peduncle has exactly the fruit's depth and does not count
+//!   (a tie in one voxel cannot say which surface is in front); the tolerance only absorbs float
+//!   noise. The fruit never occludes itself (its nearest voxel defines the depth).
+//! * Every leaf of the scene counts for union, exclusivity and the mass layers; only candidate
+//!   leaves get per-leaf rows. Other organs (stems, peduncles, fruits) count for `union_all`
+//!   only and take no mass layer.
+//! * Leaf petioles (shoot points) are part of their leaf and occlude like the blade.
+
+use super::frame::K;
+use super::labels::{fruit_labels, DirectionTally, FruitSetup, LabelParams, LabelSetup, LabelVariant, PixelHit, SceneLabels};
+use super::view::view_basis;
+use crate::cloud::sample::voxel_key;
+use crate::cloud::PointCloud;
+use crate::plant::Scene;
+use anyhow::{bail, Result};
+use parry3d::math::Vec3;
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Splat disc radius in pixels (= voxel edges): half the voxel's space diagonal.
+pub const SPLAT_RADIUS: f32 = 0.866_025_4;
+/// Depth margin, in voxel edges, by which an occluder must be nearer than the fruit.
+pub const DEPTH_TOLERANCE: f32 = 1e-4;
+/// Edge of the culling cells, in voxels.
+const CELL_BITS: i32 = 3;
+
+/// A spatially compact group of one organ's voxels, culled as a whole.
+#[derive(Clone, Debug)]
+struct Chunk {
+    organ: u32,
+    centre: Vec3,
+    /// Largest distance from `centre` to a voxel centre of the chunk.
+    radius: f32,
+    range: Range<u32>,
+}
+
+/// A scene's voxels, prepared once for all fruit-directions: voxel centres grouped by organ and
+/// by 8³-voxel cells, each cell with a bounding sphere for culling against a fruit's view.
+#[derive(Clone, Debug)]
+pub struct VoxelScene {
+    voxel_size: f32,
+    centres: Vec<Vec3>,
+    chunks: Vec<Chunk>,
+    /// Per organ id, its voxels' index range in `centres`.
+    organ_voxels: Vec<Range<u32>>,
+}
+
+impl VoxelScene {
+    /// Voxelises `cloud` (any number of points per voxel and instance; duplicates collapse) for
+    /// the organs of `scene`. Fails if the cloud's arrays disagree in length or name an instance
+    /// the scene lacks.
+    pub fn new(scene: &Scene, cloud: &PointCloud, voxel_size: f32) -> Result<Self> {
+        if !(voxel_size.is_finite() && voxel_size > 0.0) {
+            bail!("voxel size {voxel_size} must be positive");
+        }
+        if cloud.instance.len() != cloud.points.len() {
+            bail!("point cloud has {} points but {} instance ids", cloud.points.len(), cloud.instance.len());
+        }
+        let n = scene.organs.len();
+        let mut keys: Vec<Vec<[i32; 3]>> = vec![Vec::new(); n];
+        for (p, &inst) in cloud.points.iter().zip(&cloud.instance) {
+            let Some(list) = keys.get_mut(inst as usize) else {
+                bail!("point cloud names instance {inst}, but the scene has {n} organs");
+            };
+            if !p.iter().all(|c| c.is_finite()) {
+                bail!("point cloud has a non-finite point {p:?} (instance {inst})");
+            }
+            list.push(voxel_key(Vec3::from_array(*p), voxel_size));
+        }
+        let mut centres = Vec::new();
+        let mut chunks = Vec::new();
+        let mut organ_voxels = Vec::with_capacity(n);
+        let cell = |k: &[i32; 3]| [k[0] >> CELL_BITS, k[1] >> CELL_BITS, k[2] >> CELL_BITS];
+        for (organ, mut ks) in keys.into_iter().enumerate() {
+            ks.sort_unstable_by_key(|k| (cell(k), *k));
+            ks.dedup();
+            let start = centres.len() as u32;
+            let mut i = 0;
+            while i < ks.len() {
+                let c = cell(&ks[i]);
+                let mut j = i;
+                let first = centres.len();
+                let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+                while j < ks.len() && cell(&ks[j]) == c {
+                    let k = ks[j];
+                    let p = (Vec3::new(k[0] as f32, k[1] as f32, k[2] as f32) + Vec3::splat(0.5)) * voxel_size;
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                    centres.push(p);
+                    j += 1;
+                }
+                let centre = (lo + hi) * 0.5;
+                let radius = centres[first..].iter().map(|p| (*p - centre).length()).fold(0.0f32, f32::max);
+                chunks.push(Chunk { organ: organ as u32, centre, radius, range: first as u32..centres.len() as u32 });
+                i = j;
+            }
+            organ_voxels.push(start..centres.len() as u32);
+        }
+        Ok(Self { voxel_size, centres, chunks, organ_voxels })
+    }
+
+    /// Voxel edge = pixel size, metres.
+    pub fn voxel_size(&self) -> f32 {
+        self.voxel_size
+    }
+
+    /// Number of voxels (over all organs).
+    pub fn len(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Whether there are no voxels.
+    pub fn is_empty(&self) -> bool {
+        self.centres.is_empty()
+    }
+
+    /// Voxel centres of one organ.
+    pub fn voxels_of(&self, organ: u32) -> &[Vec3] {
+        match self.organ_voxels.get(organ as usize) {
+            Some(r) => &self.centres[r.start as usize..r.end as usize],
+            None => &[],
+        }
+    }
+}
+
+/// The occluders of every silhouette pixel of one fruit-direction (for inspection and display).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DirectionView {
+    /// Direction toward the viewer.
+    pub d: [f32; 3],
+    /// Pixel index of the grid's first column/row in the view plane (`(a0, b0)`).
+    pub origin_px: [i32; 2],
+    /// Grid width and height in pixels.
+    pub width: usize,
+    /// Grid height in pixels.
+    pub height: usize,
+    /// Row-major, `width · height` entries: `None` outside the silhouette, else the occluding
+    /// organ ids nearest-first (each once).
+    pub pixels: Vec<Option<Vec<u32>>>,
+}
+
+/// Reused buffers of one worker.
+#[derive(Default)]
+struct Scratch {
+    proj: Vec<(f32, f32, f32)>,
+    depth: Vec<f32>,
+    stamp: Vec<u32>,
+    best: Vec<f32>,
+    touched: Vec<u32>,
+    entries: Vec<(u32, PixelHit)>,
+    offsets: Vec<u32>,
+    sorted: Vec<PixelHit>,
+}
+
+/// Calls `f(pixel_a, pixel_b)` for every pixel whose centre lies in the splat disc about the
+/// projected voxel centre `(pu, pv)` (pixel units).
+#[inline(always)]
+fn splat(pu: f32, pv: f32, mut f: impl FnMut(i32, i32)) {
+    let r2 = SPLAT_RADIUS * SPLAT_RADIUS;
+    let a0 = (pu - SPLAT_RADIUS - 0.5).ceil() as i32;
+    let a1 = (pu + SPLAT_RADIUS - 0.5).floor() as i32;
+    let b0 = (pv - SPLAT_RADIUS - 0.5).ceil() as i32;
+    let b1 = (pv + SPLAT_RADIUS - 0.5).floor() as i32;
+    for a in a0..=a1 {
+        let du = a as f32 + 0.5 - pu;
+        for b in b0..=b1 {
+            let dv = b as f32 + 0.5 - pv;
+            if du * du + dv * dv <= r2 {
+                f(a, b);
+            }
+        }
+    }
+}
+
+/// Labels one fruit-direction; fills `view` when given.
+fn label_direction(
+    vs: &VoxelScene,
+    setup: &LabelSetup,
+    fruit: &FruitSetup,
+    d: Vec3,
+    sc: &mut Scratch,
+    view: Option<&mut DirectionView>,
+) -> DirectionTally {
+    let mut tally = DirectionTally::new(fruit.candidates.len());
+    let s = vs.voxel_size;
+    let inv = 1.0 / s;
+    let (u, v) = view_basis(d);
+    let fvox = vs.voxels_of(fruit.id);
+    if fvox.is_empty() {
+        return tally;
+    }
+    // Fruit voxels in pixel units and their pixel bounds.
+    sc.proj.clear();
+    let (mut a_lo, mut a_hi, mut b_lo, mut b_hi) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+    let mut min_depth = f32::INFINITY;
+    for p in fvox {
+        let (pu, pv, dep) = (p.dot(u) * inv, p.dot(v) * inv, p.dot(d));
+        sc.proj.push((pu, pv, dep));
+        a_lo = a_lo.min((pu - SPLAT_RADIUS - 0.5).ceil() as i32);
+        a_hi = a_hi.max((pu + SPLAT_RADIUS - 0.5).floor() as i32);
+        b_lo = b_lo.min((pv - SPLAT_RADIUS - 0.5).ceil() as i32);
+        b_hi = b_hi.max((pv + SPLAT_RADIUS - 0.5).floor() as i32);
+        min_depth = min_depth.min(dep);
+    }
+    let w = (a_hi - a_lo + 1) as usize;
+    let h = (b_hi - b_lo + 1) as usize;
+    let npx = w * h;
+    sc.depth.clear();
+    sc.depth.resize(npx, f32::NEG_INFINITY);
+    for &(pu, pv, dep) in &sc.proj {
+        splat(pu, pv, |a, b| {
+            let i = (b - b_lo) as usize * w + (a - a_lo) as usize;
+            if dep > sc.depth[i] {
+                sc.depth[i] = dep;
+            }
+        });
+    }
+    let tol = DEPTH_TOLERANCE * s;
+    let depth_gate = min_depth + tol;
+    sc.stamp.clear();
+    sc.stamp.resize(npx, u32::MAX);
+    sc.best.resize(npx, 0.0);
+    sc.touched.clear();
+    sc.entries.clear();
+    // Pixel-centre bounds of the grid, in pixel units, for chunk culling.
+    let (ga0, ga1, gb0, gb1) = (a_lo as f32 + 0.5, a_hi as f32 + 0.5, b_lo as f32 + 0.5, b_hi as f32 + 0.5);
+    let mut current = u32::MAX;
+    let flush = |sc: &mut Scratch, organ: u32| {
+        for &p in &sc.touched {
+            sc.entries.push((p, PixelHit { dist: -sc.best[p as usize], organ }));
+        }
+        sc.touched.clear();
+    };
+    for ch in &vs.chunks {
+        if ch.organ == fruit.id {
+            continue;
+        }
+        // Cull: the chunk must reach in front of the fruit's farthest silhouette depth and its
+        // splats must reach the grid.
+        if ch.centre.dot(d) + ch.radius <= depth_gate {
+            continue;
+        }
+        let reach = ch.radius * inv + SPLAT_RADIUS;
+        let (cu, cv) = (ch.centre.dot(u) * inv, ch.centre.dot(v) * inv);
+        if cu + reach < ga0 || cu - reach > ga1 || cv + reach < gb0 || cv - reach > gb1 {
+            continue;
+        }
+        if ch.organ != current {
+            flush(sc, current);
+            current = ch.organ;
+        }
+        for p in &vs.centres[ch.range.start as usize..ch.range.end as usize] {
+            let dep = p.dot(d);
+            if dep <= depth_gate {
+                continue;
+            }
+            let (pu, pv) = (p.dot(u) * inv, p.dot(v) * inv);
+            splat(pu, pv, |a, b| {
+                if a < a_lo || a > a_hi || b < b_lo || b > b_hi {
+                    return;
+                }
+                let i = (b - b_lo) as usize * w + (a - a_lo) as usize;
+                if dep <= sc.depth[i] + tol {
+                    return; // outside the silhouette (−∞) or not in front of the fruit
+                }
+                if sc.stamp[i] != current {
+                    sc.stamp[i] = current;
+                    sc.best[i] = dep;
+                    sc.touched.push(i as u32);
+                } else if dep > sc.best[i] {
+                    sc.best[i] = dep;
+                }
+            });
+        }
+    }
+    flush(sc, current);
+    // Counting sort of the (pixel, organ) entries by pixel.
+    sc.offsets.clear();
+    sc.offsets.resize(npx + 1, 0);
+    for (p, _) in &sc.entries {
+        sc.offsets[*p as usize + 1] += 1;
+    }
+    for i in 0..npx {
+        sc.offsets[i + 1] += sc.offsets[i];
+    }
+    sc.sorted.clear();
+    sc.sorted.resize(sc.entries.len(), PixelHit { dist: 0.0, organ: 0 });
+    {
+        let mut fill = sc.offsets.clone();
+        for (p, hit) in &sc.entries {
+            let slot = &mut fill[*p as usize];
+            sc.sorted[*slot as usize] = *hit;
+            *slot += 1;
+        }
+    }
+    let mut pixels = view.as_ref().map(|_| vec![None; npx]);
+    for i in 0..npx {
+        if sc.depth[i] == f32::NEG_INFINITY {
+            continue;
+        }
+        let hits = &mut sc.sorted[sc.offsets[i] as usize..sc.offsets[i + 1] as usize];
+        tally.add_pixel(hits, &setup.classes, &fruit.candidate_of);
+        if let Some(px) = pixels.as_mut() {
+            px[i] = Some(hits.iter().map(|h| h.organ).collect());
+        }
+    }
+    if let (Some(view), Some(pixels)) = (view, pixels) {
+        *view = DirectionView { d: d.to_array(), origin_px: [a_lo, b_lo], width: w, height: h, pixels };
+    }
+    tally
+}
+
+/// Z-buffer labels of every fruit of `scene` from its voxelised `cloud`. Fruits × directions
+/// run in parallel; the result does not depend on the thread count.
+pub fn label_zbuffer(scene: &Scene, cloud: &PointCloud, params: &LabelParams) -> Result<SceneLabels> {
+    params.validate()?;
+    let vs = VoxelScene::new(scene, cloud, params.voxel_size)?;
+    label_zbuffer_voxels(scene, &vs, params)
+}
+
+/// As [`label_zbuffer`], from an already built [`VoxelScene`] (its voxel size wins).
+pub fn label_zbuffer_voxels(scene: &Scene, vs: &VoxelScene, params: &LabelParams) -> Result<SceneLabels> {
+    let params = LabelParams { voxel_size: vs.voxel_size, ..*params };
+    let setup = LabelSetup::new(scene, &params)?;
+    if vs.organ_voxels.len() != scene.organs.len() {
+        bail!("voxel scene has {} organs, scene has {}", vs.organ_voxels.len(), scene.organs.len());
+    }
+    let tallies: Vec<DirectionTally> = (0..setup.fruits.len() * K)
+        .into_par_iter()
+        .map_init(Scratch::default, |sc, idx| {
+            let f = &setup.fruits[idx / K];
+            label_direction(vs, &setup, f, f.frame.direction(idx % K), sc, None)
+        })
+        .collect();
+    let fruits = setup
+        .fruits
+        .iter()
+        .zip(tallies.chunks(K))
+        .map(|(f, t)| fruit_labels(f, t, params.eps_pot))
+        .collect();
+    Ok(SceneLabels { variant: LabelVariant::Zbuf, voxel_size: params.voxel_size, eps_pot: params.eps_pot, fruits })
+}
+
+/// The z-buffer's per-pixel occluders of fruit `fruit` along direction `k` (for `sgdor show`).
+pub fn zbuffer_view(scene: &Scene, cloud: &PointCloud, params: &LabelParams, fruit: u32, k: usize) -> Result<DirectionView> {
+    if k >= K {
+        bail!("direction {k} out of range 0..{K}");
+    }
+    let vs = VoxelScene::new(scene, cloud, params.voxel_size)?;
+    let setup = LabelSetup::new(scene, params)?;
+    let Some(f) = setup.fruits.iter().find(|f| f.id == fruit) else {
+        bail!("organ {fruit} is not a fruit of this scene");
+    };
+    let mut view = DirectionView { d: [0.0; 3], origin_px: [0, 0], width: 0, height: 0, pixels: Vec::new() };
+    label_direction(&vs, &setup, f, f.frame.direction(k), &mut Scratch::default(), Some(&mut view));
+    Ok(view)
+}
