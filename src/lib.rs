@@ -9,6 +9,7 @@ pub mod cloud;
 pub mod dataset;
 pub mod graph;
 pub mod metrics;
+pub mod occlusion;
 pub mod plant;
 pub mod report;
 pub mod util;
