@@ -3,10 +3,12 @@
 //! * [`frame`]: the fruit-local frame and the K = 18 directions.
 //! * [`zbuffer`]: the voxel z-buffer labeller (`zbuf`, the training labels).
 //! * [`labels`]: the label data shared by all variants, and [`LabelVariant`].
+//! * [`raycast`]: the ray-cast variants against the organ meshes.
 //! * [`view`]: view-plane basis and the seeded 5° jitter.
 
 pub mod frame;
 pub mod labels;
+pub mod raycast;
 pub mod view;
 pub mod zbuffer;
 
@@ -15,4 +17,16 @@ mod tests;
 
 pub use frame::{direction_local, direction_world, frame_from_axis, fruit_frame, FruitFrame, K};
 pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
+pub use raycast::{label_raycast, label_raycast_meshes, MeshScene};
 pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, VoxelScene};
+
+use crate::cloud::PointCloud;
+use crate::plant::Scene;
+
+/// Labels of `scene` from `variant`: the z-buffer reads `cloud`, the ray casts the meshes.
+pub fn label_scene(scene: &Scene, cloud: &PointCloud, variant: LabelVariant, params: &LabelParams) -> anyhow::Result<SceneLabels> {
+    match variant {
+        LabelVariant::Zbuf => label_zbuffer(scene, cloud, params),
+        v => label_raycast(scene, v, params),
+    }
+}

@@ -113,11 +113,14 @@ pub(crate) fn sphere_mesh(c: Vec3, r: f32) -> OrganMesh {
 
 /// The paper's Fig. 2 in voxel units: a box fruit whose +y silhouette is 20 × 20 pixels, leaf L1
 /// (nearer the fruit) over columns 0..8 and L2 over columns 4..10, both over every row: potentials
-/// 0.4 and 0.3, overlap 0.2, union 0.5, exclusives 0.2 and 0.1. Edges sit inside voxels
-/// (…·9s offsets) so no surface lies on a voxel face. Returns (scene, fruit, L1, L2).
+/// 0.4 and 0.3, overlap 0.2, union 0.5, exclusives 0.2 and 0.1. No surface lies on a voxel face,
+/// and every edge sits where its splats (at voxel centres or at stored points) reach only the
+/// intended pixel centres: the box's side faces at ±9.55 s project 0.05 px from a pixel centre,
+/// the leaf edges' stored points (edge-voxel means) 0.05 px. Returns (scene, fruit, L1, L2).
 pub(crate) fn fig2_scene() -> (Scene, u32, u32, u32) {
     let zc = 125.0 * S; // z = 0.5, a voxel boundary, so rows 115..135 are whole voxels
-    let fruit = box_mesh(Vec3::new(-9.9 * S, -9.9 * S, zc - 9.9 * S), Vec3::new(9.9 * S, 9.9 * S, zc + 9.9 * S));
+    let h = 9.55 * S;
+    let fruit = box_mesh(Vec3::new(-h, -h, zc - h), Vec3::new(h, h, zc + h));
     let l1 = leaf_xz(15.5 * S, -9.9 * S, -2.1 * S, zc - 12.1 * S, zc + 12.1 * S);
     let l2 = leaf_xz(25.5 * S, -5.9 * S, -0.1 * S, zc - 12.1 * S, zc + 12.1 * S);
     let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, l1), (OrganClass::Leaf, l2)]);
@@ -280,3 +283,127 @@ fn bad_input_is_an_error_not_a_panic() {
     cloud.instance.pop();
     assert!(label_zbuffer(&scene, &cloud, &LabelParams::new(S)).is_err());
 }
+
+use super::labels::LabelVariant;
+use super::raycast::label_raycast;
+
+#[test]
+fn fig2_two_overlapping_leaves_ortho_exact() {
+    let (scene, f, l1, l2) = fig2_scene();
+    let labels = label_raycast(&scene, LabelVariant::OrthoJ0, &LabelParams::new(S)).unwrap();
+    let fl = labels.fruit(f).unwrap();
+    let k = K_PLUS_Y;
+    assert_eq!(fl.silhouette_px[k], 400);
+    let (a, b) = (leaf_row(&labels, f, l1).unwrap(), leaf_row(&labels, f, l2).unwrap());
+    assert_eq!((a.potential[k], b.potential[k], fl.union[k]), (0.4, 0.3, 0.5));
+    assert_eq!((a.exclusive[k], b.exclusive[k]), (0.2, 0.1));
+    assert_eq!(fl.dominant[k], Some(l1));
+    assert_eq!(fl.union[K_MINUS_Y], 0.0);
+    // The perspective camera sees the nearer L2 larger, but the union still lies near 0.5.
+    let p = label_raycast(&scene, LabelVariant::PerspJ0, &LabelParams::new(S)).unwrap();
+    let pf = p.fruit(f).unwrap();
+    assert!((pf.union[k] - 0.5).abs() < 0.1, "{}", pf.union[k]);
+    assert_eq!(pf.union[K_MINUS_Y], 0.0);
+}
+
+#[test]
+fn raycast_square_leaf_and_behind_leaf() {
+    let (zc, r) = (0.5f32, 0.03f32);
+    let fruit = sphere_mesh(Vec3::new(0.0, 0.0, zc), r);
+    let leaf = leaf_xz(0.0502, 0.0002, 0.06, zc + 0.0002, zc + 0.06);
+    let behind = leaf_xz(-0.0502, -0.05, 0.05, zc - 0.05, zc + 0.05);
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, leaf), (OrganClass::Leaf, behind)]);
+    let one_pixel = 2.0 * r * S / (std::f32::consts::PI * r * r);
+    for v in [LabelVariant::OrthoJ0, LabelVariant::OrthoJ1, LabelVariant::PerspJ0, LabelVariant::PerspJ1] {
+        let labels = label_raycast(&scene, v, &LabelParams::new(S)).unwrap();
+        let p = leaf_row(&labels, 1, 2).unwrap().potential[K_PLUS_Y];
+        // Jitter moves the leaf's edges across the disc by up to tan 5° · 5 cm ≈ 4 mm.
+        let tol = if v.jittered() { 3.0 * one_pixel } else { one_pixel };
+        assert!((p - 0.25).abs() <= tol, "{v}: potential {p}");
+        assert_eq!(leaf_row(&labels, 1, 3).unwrap().potential[K_PLUS_Y], 0.0, "{v}");
+        assert_eq!(leaf_row(&labels, 1, 3).unwrap().potential[K_MINUS_Y], 1.0, "{v}");
+    }
+}
+
+#[test]
+fn raycast_invariants_and_determinism_on_generated_scenes() {
+    let (scene, _) = generated(2);
+    for v in [LabelVariant::OrthoJ0, LabelVariant::PerspJ1] {
+        let raw = label_raycast(&scene, v, &all_leaves_raw()).unwrap();
+        check_invariants(&raw, true);
+        check_invariants(&label_raycast(&scene, v, &LabelParams::raw(S)).unwrap(), false);
+        assert_eq!(raw, label_raycast(&scene, v, &all_leaves_raw()).unwrap());
+    }
+}
+
+/// Agreement of the z-buffer with orthographic rays through the same pixel grid: union within
+/// 0.05 on average, and the same dominant occluder in ≥ 80 % of the ranking queries (DESIGN.md:
+/// every (i, k) with Σ_j m_ijk > 0, taken from the z-buffer labels as the reference).
+/// Returns (mean |ΔU|, dominant agreement, queries, agreement over queries where either variant
+/// has mass).
+pub(crate) fn agreement(seeds: &[u64]) -> (f64, f64, usize, f64) {
+    let (mut either, mut agree_either) = (0usize, 0usize);
+    let (mut sum, mut n, mut agree, mut queries) = (0.0f64, 0usize, 0usize, 0usize);
+    for &seed in seeds {
+        let (scene, cloud) = generated(seed);
+        let z = label_zbuffer(&scene, &cloud, &LabelParams::new(S)).unwrap();
+        let o = label_raycast(&scene, LabelVariant::OrthoJ0, &LabelParams::new(S)).unwrap();
+        for (fz, fo) in z.fruits.iter().zip(&o.fruits) {
+            assert_eq!(fz.fruit, fo.fruit);
+            for k in 0..K {
+                sum += (fz.union[k] - fo.union[k]).abs() as f64;
+                n += 1;
+                if fz.dominant[k].is_some() {
+                    queries += 1;
+                    agree += (fz.dominant[k] == fo.dominant[k]) as usize;
+                }
+                if fz.dominant[k].is_some() || fo.dominant[k].is_some() {
+                    either += 1;
+                    agree_either += (fz.dominant[k] == fo.dominant[k]) as usize;
+                }
+            }
+        }
+    }
+    (sum / n as f64, agree as f64 / queries.max(1) as f64, queries, agree_either as f64 / either.max(1) as f64)
+}
+
+#[test]
+fn zbuf_agrees_with_ortho_rays() {
+    // 20 scenes (≈4 s in release): the first 3 alone sit at 0.7997, the threshold's edge, so a
+    // smaller sample would decide the test by chance. Disagreement is mostly thin petioles, which
+    // the splat discs widen to ≥ 1.7 px, giving a leaf mass ≥ eps that the rays do not see.
+    let seeds: Vec<u64> = (1..=20).collect();
+    let (mae, dom, queries, _) = agreement(&seeds);
+    assert!(queries > 1000, "{queries}");
+    assert!(mae < 0.05, "mean |ΔU| {mae}");
+    assert!(dom >= 0.8, "dominant agreement {dom}");
+}
+
+/// Prints the agreement figures (signed bias, silhouette ratio, AGREE_SCENES scenes):
+/// `cargo test --release --lib report_agreement -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn report_agreement() {
+    let (mut sum, mut sd, mut n, mut sil_z, mut sil_o) = (0.0f64, 0.0f64, 0usize, 0u64, 0u64);
+    for seed in [1u64, 2, 3] {
+        let (scene, cloud) = generated(seed);
+        let at = if std::env::var("SPLAT_CENTRE").is_ok() { super::zbuffer::SplatAt::VoxelCentre } else { super::zbuffer::SplatAt::StoredPoint };
+        let vs = super::zbuffer::VoxelScene::with_splat(&scene, &cloud, S, at).unwrap();
+        let z = super::zbuffer::label_zbuffer_voxels(&scene, &vs, &LabelParams::new(S)).unwrap();
+        let o = label_raycast(&scene, LabelVariant::OrthoJ0, &LabelParams::new(S)).unwrap();
+        for (fz, fo) in z.fruits.iter().zip(&o.fruits) {
+            for k in 0..K {
+                sum += (fz.union[k] - fo.union[k]).abs() as f64;
+                sd += (fz.union[k] - fo.union[k]) as f64;
+                n += 1;
+                sil_z += fz.silhouette_px[k] as u64;
+                sil_o += fo.silhouette_px[k] as u64;
+            }
+        }
+    }
+    eprintln!("mae {} signed {} sil ratio {}", sum / n as f64, sd / n as f64, sil_z as f64 / sil_o as f64);
+    let n: u64 = std::env::var("AGREE_SCENES").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+    let seeds: Vec<u64> = (1..=n).collect();
+    eprintln!("agreement over {n} scenes (mae, dom, queries, dom_either): {:?}", agreement(&seeds));
+}
+

@@ -40,6 +40,17 @@ pub const DEPTH_TOLERANCE: f32 = 1e-4;
 /// Edge of the culling cells, in voxels.
 const CELL_BITS: i32 = 3;
 
+/// Where each voxel's splat disc is centred.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SplatAt {
+    /// At the stored cloud point (the mean of the surface samples in the voxel, so on the
+    /// surface): coverage is the surface's projection dilated by at most one splat radius.
+    #[default]
+    StoredPoint,
+    /// At the voxel centre `(floor(p/s) + ½)·s`: dilates a further ≤ s·√3/2.
+    VoxelCentre,
+}
+
 /// A spatially compact group of one organ's voxels, culled as a whole.
 #[derive(Clone, Debug)]
 struct Chunk {
@@ -66,6 +77,11 @@ impl VoxelScene {
     /// the organs of `scene`. Fails if the cloud's arrays disagree in length or name an instance
     /// the scene lacks.
     pub fn new(scene: &Scene, cloud: &PointCloud, voxel_size: f32) -> Result<Self> {
+        Self::with_splat(scene, cloud, voxel_size, SplatAt::default())
+    }
+
+    /// As [`VoxelScene::new`], splatting at `at`.
+    pub fn with_splat(scene: &Scene, cloud: &PointCloud, voxel_size: f32, at: SplatAt) -> Result<Self> {
         if !(voxel_size.is_finite() && voxel_size > 0.0) {
             bail!("voxel size {voxel_size} must be positive");
         }
@@ -73,7 +89,7 @@ impl VoxelScene {
             bail!("point cloud has {} points but {} instance ids", cloud.points.len(), cloud.instance.len());
         }
         let n = scene.organs.len();
-        let mut keys: Vec<Vec<[i32; 3]>> = vec![Vec::new(); n];
+        let mut keys: Vec<Vec<([i32; 3], Vec3)>> = vec![Vec::new(); n];
         for (p, &inst) in cloud.points.iter().zip(&cloud.instance) {
             let Some(list) = keys.get_mut(inst as usize) else {
                 bail!("point cloud names instance {inst}, but the scene has {n} organs");
@@ -81,34 +97,45 @@ impl VoxelScene {
             if !p.iter().all(|c| c.is_finite()) {
                 bail!("point cloud has a non-finite point {p:?} (instance {inst})");
             }
-            list.push(voxel_key(Vec3::from_array(*p), voxel_size));
+            let q = Vec3::from_array(*p);
+            list.push((voxel_key(q, voxel_size), q));
         }
         let mut centres = Vec::new();
         let mut chunks = Vec::new();
         let mut organ_voxels = Vec::with_capacity(n);
         let cell = |k: &[i32; 3]| [k[0] >> CELL_BITS, k[1] >> CELL_BITS, k[2] >> CELL_BITS];
         for (organ, mut ks) in keys.into_iter().enumerate() {
-            ks.sort_unstable_by_key(|k| (cell(k), *k));
-            ks.dedup();
+            // Sort by key, then position, so duplicates merge in an order-independent way.
+            ks.sort_unstable_by(|a, b| {
+                (cell(&a.0), a.0).cmp(&(cell(&b.0), b.0)).then(a.1.to_array().partial_cmp(&b.1.to_array()).unwrap_or(std::cmp::Ordering::Equal))
+            });
             let start = centres.len() as u32;
             let mut i = 0;
             while i < ks.len() {
-                let c = cell(&ks[i]);
-                let mut j = i;
+                let c = cell(&ks[i].0);
                 let first = centres.len();
                 let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-                while j < ks.len() && cell(&ks[j]) == c {
-                    let k = ks[j];
-                    let p = (Vec3::new(k[0] as f32, k[1] as f32, k[2] as f32) + Vec3::splat(0.5)) * voxel_size;
+                while i < ks.len() && cell(&ks[i].0) == c {
+                    // One splat per voxel: the mean of the organ's points in it, or its centre.
+                    let k = ks[i].0;
+                    let mut j = i;
+                    let mut sum = Vec3::ZERO;
+                    while j < ks.len() && ks[j].0 == k {
+                        sum += ks[j].1;
+                        j += 1;
+                    }
+                    let p = match at {
+                        SplatAt::VoxelCentre => (Vec3::new(k[0] as f32, k[1] as f32, k[2] as f32) + Vec3::splat(0.5)) * voxel_size,
+                        SplatAt::StoredPoint => sum / (j - i) as f32,
+                    };
                     lo = lo.min(p);
                     hi = hi.max(p);
                     centres.push(p);
-                    j += 1;
+                    i = j;
                 }
                 let centre = (lo + hi) * 0.5;
                 let radius = centres[first..].iter().map(|p| (*p - centre).length()).fold(0.0f32, f32::max);
                 chunks.push(Chunk { organ: organ as u32, centre, radius, range: first as u32..centres.len() as u32 });
-                i = j;
             }
             organ_voxels.push(start..centres.len() as u32);
         }
