@@ -4,8 +4,10 @@
 //! * [`zbuffer`]: the voxel z-buffer labeller (`zbuf`, the training labels).
 //! * [`labels`]: the label data shared by all variants, and [`LabelVariant`].
 //! * [`raycast`]: the ray-cast variants against the organ meshes.
+//! * [`bench`]: throughput of the labellers (`sgdor bench label`).
 //! * [`view`]: view-plane basis and the seeded 5° jitter.
 
+pub mod bench;
 pub mod frame;
 pub mod labels;
 pub mod raycast;
@@ -18,7 +20,7 @@ mod tests;
 pub use frame::{direction_local, direction_world, frame_from_axis, fruit_frame, FruitFrame, K};
 pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
 pub use raycast::{label_raycast, label_raycast_meshes, MeshScene};
-pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, VoxelScene};
+pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, SplatAt, VoxelScene};
 
 use crate::cloud::PointCloud;
 use crate::plant::Scene;

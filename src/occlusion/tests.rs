@@ -407,3 +407,11 @@ fn report_agreement() {
     eprintln!("agreement over {n} scenes (mae, dom, queries, dom_either): {:?}", agreement(&seeds));
 }
 
+
+/// Prints the one-thread benchmark: `cargo test --release --lib report_bench -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn report_bench() {
+    let r = super::bench::run(&super::bench::BenchOptions::default()).unwrap();
+    eprintln!("{r}");
+}
