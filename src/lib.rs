@@ -11,5 +11,6 @@ pub mod graph;
 pub mod metrics;
 pub mod occlusion;
 pub mod plant;
+pub mod rank;
 pub mod report;
 pub mod util;

@@ -3,7 +3,9 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 use sgdor::dataset::{self, GenerateOptions, GeneratorConfig};
-use sgdor::report::picture::{render_scene, View};
+use sgdor::occlusion::LabelVariant;
+use sgdor::rank::eval::EvalOptions;
+use sgdor::report::picture::{render_occlusion_view, render_scene, View};
 use std::path::PathBuf;
 
 /// Occlusion reasoning harness for sweet-pepper canopies.
@@ -42,6 +44,9 @@ enum Command {
         /// Complete an interrupted run with the same settings (only missing scenes are made).
         #[arg(long)]
         resume: bool,
+        /// Skip the voxel z-buffer occlusion labels.
+        #[arg(long)]
+        no_labels: bool,
     },
     /// Render a picture of a generated scene.
     Show {
@@ -56,6 +61,45 @@ enum Command {
         /// Long side of the image in pixels.
         #[arg(long, default_value_t = 1200)]
         size: u32,
+        /// Render the view of this fruit (organ id) along `--dir`, occluders coloured by
+        /// ground-truth rank (1st yellow, 2nd purple, 3rd blue, rest grey-green).
+        #[arg(long, requires = "dir")]
+        fruit: Option<u32>,
+        /// Direction index 0–17 for `--fruit` (DESIGN.md order: 0 +x, 1 −x, … 17 −y−z).
+        #[arg(long, requires = "fruit")]
+        dir: Option<usize>,
+        /// Label variant whose ranks colour the `--fruit` view.
+        #[arg(long, default_value = "zbuf")]
+        variant: String,
+    },
+    /// Label every scene of a dataset with one variant (writes labels_NAME.json per scene).
+    Label {
+        /// Dataset folder.
+        dir: PathBuf,
+        /// zbuf, ortho_j0, ortho_j1, persp_j0 or persp_j1.
+        #[arg(long)]
+        variant: String,
+    },
+    /// Score rankers on a dataset split: NDCG@3, R@1, R@3, Mass@K, union MAE, Occl Dir F1.
+    Eval {
+        /// Dataset folder.
+        dir: PathBuf,
+        /// Ranker: oracle-mass, oracle-exclusive, random[:SEED], nearest, frontal, silhouette,
+        /// csv:PATH (repeatable).
+        #[arg(long = "ranker", required = true)]
+        rankers: Vec<String>,
+        /// val, train or all.
+        #[arg(long, default_value = "val")]
+        split: String,
+        /// Ground truth: zbuf, ortho_j0, ortho_j1, persp_j0, persp_j1.
+        #[arg(long, default_value = "zbuf")]
+        variant: String,
+        /// Metrics CSV, one row per ranker.
+        #[arg(long)]
+        out: PathBuf,
+        /// Per-query CSV, one row per (scene, fruit, direction, ranker); readable as `csv:` ranker.
+        #[arg(long)]
+        per_query: Option<PathBuf>,
     },
     /// Throughput benchmarks.
     Bench {
@@ -81,6 +125,21 @@ enum BenchCommand {
         /// Dataset seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Skip the z-buffer labels (time generation alone).
+        #[arg(long)]
+        no_labels: bool,
+    },
+    /// Labelling: z-buffer fruit-directions/s and ray-cast rays/s (one thread).
+    Label {
+        /// Generated scenes for the z-buffer.
+        #[arg(long, default_value_t = 10)]
+        scenes: usize,
+        /// Orthographic rays against the blade scene.
+        #[arg(long, default_value_t = 1_000_000)]
+        rays: usize,
+        /// Leaf blades of 1,024 triangles in the ray scene.
+        #[arg(long, default_value_t = 100)]
+        blades: usize,
     },
 }
 
@@ -100,13 +159,13 @@ fn run(cli: Cli) -> Result<()> {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
     }
     match cli.command {
-        Command::Generate { scenes, seed, out, config, val_fraction, force, resume } => {
+        Command::Generate { scenes, seed, out, config, val_fraction, force, resume, no_labels } => {
             let config = match config {
                 Some(path) => dataset::load_config_file(&path)?,
                 None => GeneratorConfig::default(),
             };
             let t = std::time::Instant::now();
-            let opts = GenerateOptions { out: out.clone(), scenes, seed, config, val_fraction, force, resume, progress: true };
+            let opts = GenerateOptions { out: out.clone(), scenes, seed, config, val_fraction, force, resume, labels: !no_labels, progress: true };
             let r = dataset::generate_dataset(&opts)?;
             eprintln!(
                 "generated {} scenes ({} already complete) into {} in {:.1} s: {} points, {} triangles",
@@ -118,21 +177,48 @@ fn run(cli: Cli) -> Result<()> {
                 r.triangles
             );
         }
-        Command::Show { scene, out, view, size } => {
+        Command::Show { scene, out, view, size, fruit, dir, variant } => {
             let loaded = dataset::load_scene(&scene)?;
-            let v = match view {
-                ViewArg::Side => View::side(),
-                ViewArg::Top => View::top(),
+            let img = match (fruit, dir) {
+                (Some(fruit), Some(k)) => {
+                    let variant: LabelVariant = variant.parse().map_err(|e| anyhow::anyhow!("--variant: {e}"))?;
+                    let labels = dataset::scene_file::read_labels(&scene, &loaded.file, variant)?;
+                    render_occlusion_view(&loaded.scene, &labels, fruit, k, 0.15, size.min(1200))?
+                }
+                _ => {
+                    let v = match view {
+                        ViewArg::Side => View::side(),
+                        ViewArg::Top => View::top(),
+                    };
+                    render_scene(&loaded.scene, v, size)
+                }
             };
-            render_scene(&loaded.scene, v, size).save_png(&out)?;
+            img.save_png(&out)?;
             eprintln!("wrote {}", out.display());
         }
-        Command::Bench { what: BenchCommand::Generate { scenes, seed } } => {
-            let b = sgdor::bench::bench_generate(scenes, seed)?;
+        Command::Label { dir, variant } => {
+            let variant: LabelVariant = variant.parse().map_err(|e| anyhow::anyhow!("--variant: {e}"))?;
+            let t = std::time::Instant::now();
+            let n = dataset::label::label_dataset(&dir, variant, true)?;
+            eprintln!("labelled {n} scenes with {variant} in {:.1} s", t.elapsed().as_secs_f64());
+        }
+        Command::Eval { dir, rankers, split, variant, out, per_query } => {
+            let variant: LabelVariant = variant.parse().map_err(|e| anyhow::anyhow!("--variant: {e}"))?;
+            let opts = EvalOptions { dir, rankers, split: split.parse()?, variant, progress: true };
+            let r = sgdor::rank::eval::run_eval(&opts, &out, per_query.as_deref())?;
+            print!("{}", sgdor::rank::eval::eval_table(&r.rows));
+            eprintln!("wrote {}", out.display());
+        }
+        Command::Bench { what: BenchCommand::Generate { scenes, seed, no_labels } } => {
+            let b = sgdor::bench::bench_generate(scenes, seed, !no_labels)?;
             println!("{}", b.summary());
         }
         Command::Summary { dir } => {
             print!("{}", dataset::summary::summarize(&dir)?.table());
+        }
+        Command::Bench { what: BenchCommand::Label { scenes, rays, blades } } => {
+            let r = sgdor::occlusion::bench::run(&sgdor::occlusion::bench::BenchOptions { scenes, rays, blades })?;
+            println!("{r}");
         }
         Command::DefaultConfig => {
             print!("{}", toml::to_string(&GeneratorConfig::default())?);

@@ -37,7 +37,7 @@ impl GenerateBench {
 
 /// Generates `scenes` scenes with the default config into a temporary folder (files and all),
 /// timing the whole run.
-pub fn bench_generate(scenes: u32, seed: u64) -> Result<GenerateBench> {
+pub fn bench_generate(scenes: u32, seed: u64, labels: bool) -> Result<GenerateBench> {
     let dir = tempfile::tempdir()?;
     let opts = GenerateOptions {
         out: dir.path().join("ds"),
@@ -47,6 +47,7 @@ pub fn bench_generate(scenes: u32, seed: u64) -> Result<GenerateBench> {
         val_fraction: 0.2,
         force: false,
         resume: false,
+        labels,
         progress: false,
     };
     let t = Instant::now();

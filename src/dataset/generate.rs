@@ -5,6 +5,7 @@ use super::manifest::{Manifest, Split, MANIFEST_FORMAT};
 use super::scene_file::{scene_dir_name, scene_meshes, SceneFile};
 use crate::cloud::ply::{cloud_to_ply_bytes, meshes_to_ply_bytes};
 use crate::cloud::sample_scene;
+use crate::occlusion::{label_zbuffer, LabelParams};
 use crate::plant::generate_scene;
 use crate::util::write_atomic;
 use anyhow::{bail, Context, Result};
@@ -29,6 +30,8 @@ pub struct GenerateOptions {
     pub force: bool,
     /// Fill in the scenes missing from an interrupted run with the same settings.
     pub resume: bool,
+    /// Label every scene with the voxel z-buffer (stored in `scene.json`).
+    pub labels: bool,
     /// Draw a progress bar on stderr (hidden automatically when stderr is not a terminal).
     pub progress: bool,
 }
@@ -71,7 +74,7 @@ pub fn generate_dataset(opts: &GenerateOptions) -> Result<GenerateReport> {
         seed: opts.seed,
         scenes: opts.scenes,
         val_fraction: opts.val_fraction,
-        labels: false,
+        labels: opts.labels,
         config: opts.config.clone(),
         split: Split::new(opts.scenes, opts.val_fraction, opts.seed),
     };
@@ -135,7 +138,11 @@ pub fn write_scene(scenes_dir: &Path, manifest: &Manifest, index: u32) -> Result
     let cfg = &manifest.config;
     let scene = generate_scene(&cfg.plant, manifest.scene_seed(index));
     let cloud = sample_scene(&scene, &cfg.cloud);
-    let file = SceneFile::new(index, &scene, &cloud, cfg.cloud.voxel_size);
+    let mut file = SceneFile::new(index, &scene, &cloud, cfg.cloud.voxel_size);
+    if manifest.labels {
+        let params = LabelParams::new(cfg.cloud.voxel_size as f32);
+        file.labels = Some(label_zbuffer(&scene, &cloud, &params).with_context(|| format!("scene {index}: labelling"))?);
+    }
     let dir = scenes_dir.join(scene_dir_name(index));
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     write_atomic(&dir.join("cloud.ply"), &cloud_to_ply_bytes(&cloud)?)?;

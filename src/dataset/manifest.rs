@@ -6,6 +6,8 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use anyhow::{Context, Result};
+use std::path::Path;
 
 /// Format tag of manifests written by this version.
 pub const MANIFEST_FORMAT: &str = "sgdor-dataset/1";
@@ -60,6 +62,13 @@ impl Manifest {
     pub fn scene_seed(&self, index: u32) -> u64 {
         derive_seed(self.seed, index as u64)
     }
+}
+
+/// Reads `DIR/manifest.json`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read (not a dataset folder?)", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod generate;
+pub mod label;
 pub mod manifest;
 pub mod scene_file;
 pub mod summary;

@@ -2,6 +2,7 @@
 
 use crate::cloud::ply::{self, SceneMeshes};
 use crate::cloud::PointCloud;
+use crate::occlusion::{LabelVariant, SceneLabels};
 use crate::plant::scene::{Attachment, PlacementStats};
 use crate::plant::{OrganClass, OrganMesh, OrganParams, Scene};
 use crate::plant::organ::Organ;
@@ -80,6 +81,9 @@ pub struct SceneFile {
     pub attachments: Vec<Attachment>,
     /// Statistics.
     pub stats: SceneStats,
+    /// Voxel z-buffer occlusion labels (absent when generated with `--no-labels`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels: Option<SceneLabels>,
 }
 
 fn arr(v: Vec3) -> [f32; 3] {
@@ -129,6 +133,7 @@ impl SceneFile {
                 points: cloud.len() as u32,
                 triangles: scene.organs.iter().map(|o| o.mesh.faces.len() as u32).sum(),
             },
+            labels: None,
         }
     }
 }
@@ -215,4 +220,26 @@ pub fn load_scene(dir: &Path) -> Result<LoadedScene> {
     }
     let scene = Scene { seed: file.seed, organs, stats: file.stats.placement };
     Ok(LoadedScene { dir: dir.to_path_buf(), file, scene, cloud })
+}
+
+/// Reads the labels of `variant` for a scene folder: the z-buffer labels from `scene.json` (or
+/// `labels_zbuf.json` for a dataset generated with `--no-labels`), the ray-cast variants from
+/// `labels_NAME.json` (written by `sgdor label`).
+pub fn read_labels(dir: &Path, file: &SceneFile, variant: LabelVariant) -> Result<SceneLabels> {
+    let path = dir.join(variant.file_name());
+    if variant == LabelVariant::Zbuf {
+        if let Some(l) = &file.labels {
+            return Ok(l.clone());
+        }
+        if !path.is_file() {
+            bail!("{}: field `labels`: missing (dataset generated with --no-labels; run `sgdor label DIR --variant zbuf`)", dir.join("scene.json").display());
+        }
+    }
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read (run `sgdor label DIR --variant {variant}` first)", path.display()))?;
+    let labels: SceneLabels = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if labels.variant != variant {
+        bail!("{}: field `variant`: expected {variant}, found {}", path.display(), labels.variant);
+    }
+    Ok(labels)
 }

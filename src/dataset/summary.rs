@@ -1,9 +1,9 @@
 //! `sgdor summary DIR`: what a dataset holds, read from its `scene.json` files.
 
-use super::manifest::Manifest;
+use super::manifest::read_manifest;
 use super::scene_file::{read_scene_file, scene_dir_name};
 use crate::plant::scene::ClassCounts;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::Path;
 
 /// Totals over a dataset.
@@ -36,9 +36,7 @@ fn add(a: &mut ClassCounts, b: &ClassCounts) {
 
 /// Reads the manifest and every scene record of a dataset folder.
 pub fn summarize(dir: &Path) -> Result<DatasetSummary> {
-    let mpath = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&mpath).with_context(|| format!("{}: cannot read", mpath.display()))?;
-    let m: Manifest = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
+    let m = read_manifest(dir)?;
     let mut s = DatasetSummary { scenes: m.scenes, train: m.split.train.len(), val: m.split.val.len(), ..Default::default() };
     for i in 0..m.scenes {
         let f = read_scene_file(&dir.join("scenes").join(scene_dir_name(i)))?;

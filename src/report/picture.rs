@@ -155,6 +155,41 @@ pub fn render_scene(scene: &Scene, view: View, max_px: u32) -> Image {
     render(scene, view, lo, hi, pixel, &|id| scene.organs.get(id as usize).map(|o| class_colour(o.class)))
 }
 
+/// Colours of ground-truth occluder ranks 1, 2, 3 and the rest (yellow, purple, blue, grey-green),
+/// as in the paper's Fig. 5b.
+pub const RANK_COLOURS: [[u8; 3]; 4] = [[240, 200, 20], [150, 60, 190], [40, 110, 230], [120, 150, 120]];
+
+/// The view of fruit `fruit` along direction `k` (viewer on the +d_k side, orthographic), the
+/// fruit red, its occluding candidate leaves coloured by ground-truth rank (mass, descending;
+/// ties by leaf id), other organs pale. `half_width` metres around the fruit centre, `px` pixels.
+pub fn render_occlusion_view(scene: &Scene, labels: &crate::occlusion::SceneLabels, fruit: u32, k: usize, half_width: f32, px: u32) -> anyhow::Result<Image> {
+    let f = labels.fruit(fruit).ok_or_else(|| anyhow::anyhow!("--fruit: {fruit} is not a labelled fruit of this scene"))?;
+    if k >= crate::occlusion::K {
+        anyhow::bail!("--dir: {k} is not a direction 0–{}", crate::occlusion::K - 1);
+    }
+    let view = View::looking_along_minus(f.frame.direction(k));
+    let c = Vec3::from_array(f.frame.origin);
+    let (cx, cy) = (c.dot(view.right), c.dot(view.up));
+    let mut ranked: Vec<(f32, u32)> = f.candidates.iter().filter(|l| l.mass[k] > 0.0).map(|l| (l.mass[k], l.leaf)).collect();
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let rank_of = |id: u32| ranked.iter().position(|(_, l)| *l == id);
+    let colour = |id: u32| -> Option<[u8; 3]> {
+        let o = scene.organs.get(id as usize)?;
+        Some(if id == fruit {
+            class_colour(OrganClass::Fruit)
+        } else if let Some(r) = rank_of(id) {
+            RANK_COLOURS[r.min(3)]
+        } else {
+            match o.class {
+                OrganClass::Fruit => [235, 170, 165],
+                _ => [215, 225, 215],
+            }
+        })
+    };
+    let pixel = 2.0 * half_width / px.max(16) as f32;
+    Ok(render(scene, view, [cx - half_width, cy - half_width], [cx + half_width, cy + half_width], pixel, &colour))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

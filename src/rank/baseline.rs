@@ -1,0 +1,111 @@
+//! Non-learned geometric baselines that read only the observed point cloud: `random`, `nearest`
+//! and `frontal`.
+
+use super::{Ranker, Ranking, SceneInput, SceneRanking};
+use crate::occlusion::{FruitFrame, FruitLabels, K};
+use crate::util::derive_seed;
+use anyhow::{Context, Result};
+use parry3d::math::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Uniform random scores and union, seeded per (seed, scene, fruit, direction).
+pub struct RandomRanker {
+    /// Selected name.
+    pub name: String,
+    /// Base seed.
+    pub seed: u64,
+}
+
+impl Ranker for RandomRanker {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        Ok(input
+            .labels
+            .fruits
+            .iter()
+            .map(|f| {
+                std::array::from_fn(|k| {
+                    let stream = ((input.index as u64) << 40) ^ ((f.fruit as u64) << 8) ^ k as u64;
+                    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, stream));
+                    Ranking { scores: f.candidates.iter().map(|_| rng.random::<f64>()).collect(), union: Some(rng.random::<f64>()) }
+                })
+            })
+            .collect())
+    }
+}
+
+fn observed(input: &SceneInput<'_>, instance: u32) -> Result<(Vec3, Vec3)> {
+    let n = input.node(instance).with_context(|| format!("scene {}: organ {instance} has no points in cloud.ply", input.index))?;
+    Ok((n.centroid, n.extent))
+}
+
+/// Ranks by closeness of the leaf's observed centroid to the fruit's (no union estimate).
+pub struct NearestRanker;
+
+impl Ranker for NearestRanker {
+    fn name(&self) -> &str {
+        "nearest"
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        let mut out = Vec::new();
+        for f in &input.labels.fruits {
+            let (cf, _) = observed(input, f.fruit)?;
+            let scores: Vec<f64> = f.candidates.iter().map(|c| observed(input, c.leaf).map(|(cl, _)| -((cl - cf).length() as f64))).collect::<Result<_>>()?;
+            out.push(std::array::from_fn(|_| Ranking { scores: scores.clone(), union: None }));
+        }
+        Ok(out)
+    }
+}
+
+/// Ranks leaves in front of the fruit (positive depth along d_k) by the lateral overlap of their
+/// bounding spheres with the fruit's, seen along d_k; leaves behind score 0. The union estimate
+/// is the noisy-OR of the overlaps.
+pub struct FrontalRanker;
+
+/// Overlap in [0, 1] of two discs of radii `ra`, `rb` whose centres are `lateral` apart,
+/// linearised: 1 when concentric, 0 when they stop touching.
+fn disc_overlap(lateral: f32, ra: f32, rb: f32) -> f32 {
+    (1.0 - lateral / (ra + rb).max(1e-6)).clamp(0.0, 1.0)
+}
+
+/// Frontal scores of one fruit along one direction.
+fn frontal(input: &SceneInput<'_>, f: &FruitLabels, frame: &FruitFrame, k: usize) -> Result<Ranking> {
+    let d = frame.direction(k);
+    let (cf, ef) = observed(input, f.fruit)?;
+    let rf = 0.5 * ef.max_element();
+    let mut miss = 1.0f64;
+    let mut scores = Vec::with_capacity(f.candidates.len());
+    for c in &f.candidates {
+        let (cl, el) = observed(input, c.leaf)?;
+        let delta = cl - cf;
+        let depth = delta.dot(d);
+        let lateral = (delta - d * depth).length();
+        let overlap = if depth > 0.0 { disc_overlap(lateral, rf, 0.5 * el.max_element()) } else { 0.0 };
+        miss *= 1.0 - overlap as f64;
+        scores.push(overlap as f64);
+    }
+    Ok(Ranking { scores, union: Some(1.0 - miss) })
+}
+
+impl Ranker for FrontalRanker {
+    fn name(&self) -> &str {
+        "frontal"
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        let mut out = Vec::new();
+        for f in &input.labels.fruits {
+            let mut per_k = Vec::with_capacity(K);
+            for k in 0..K {
+                per_k.push(frontal(input, f, &f.frame, k)?);
+            }
+            out.push(per_k.try_into().map_err(|_| anyhow::anyhow!("internal: direction count"))?);
+        }
+        Ok(out)
+    }
+}

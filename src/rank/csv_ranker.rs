@@ -1,0 +1,158 @@
+//! `csv:PATH`: rankings produced outside sgdor (e.g. a PyTorch model).
+//!
+//! Two layouts are accepted, told apart by the header:
+//! * long: `scene,fruit,direction,leaf,score[,union]`, one row per scored leaf;
+//! * per-query: `scene,fruit,direction,leaves,scores[,union]` with `;`-separated leaf ids and
+//!   scores — the layout `sgdor eval --per-query` writes, so its output feeds straight back in.
+//!
+//! `scene` is the scene index (`12` or `00012`), `fruit` and `leaf` organ ids, `direction` 0–17.
+//! A query's `union` is taken from its first row; a blank `union` means none. Candidate leaves a
+//! query does not score rank last; scored leaves that are not candidates of that fruit are
+//! ignored. Rows naming a scene, fruit or leaf that does not exist are errors that name the line
+//! and column.
+
+use super::{Ranker, Ranking, SceneInput, SceneRanking};
+use crate::occlusion::K;
+use crate::plant::OrganClass;
+use anyhow::{bail, Context, Result};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+struct Entry {
+    line: u64,
+    leaves: Vec<(u32, f64, u64)>,
+    union: Option<f64>,
+}
+
+/// Rankings loaded from a CSV file.
+pub struct CsvRanker {
+    name: String,
+    path: PathBuf,
+    queries: HashMap<(u32, u32, usize), Entry>,
+}
+
+fn field<'a>(rec: &'a csv::StringRecord, col: Option<usize>) -> &'a str {
+    col.and_then(|c| rec.get(c)).unwrap_or("")
+}
+
+impl CsvRanker {
+    /// Reads and parses the file; every malformed cell is an error naming its line and column.
+    pub fn load(name: &str, path: &Path) -> Result<Self> {
+        let shown = path.display().to_string();
+        let mut rdr = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_path(path)
+            .with_context(|| format!("{shown}: cannot read"))?;
+        let header = rdr.headers().with_context(|| format!("{shown}:1: cannot read the header"))?.clone();
+        let col = |n: &str| header.iter().position(|h| h == n);
+        for need in ["scene", "fruit", "direction"] {
+            if col(need).is_none() {
+                bail!("{shown}:1: missing column `{need}` (expected scene,fruit,direction,leaf,score[,union])");
+            }
+        }
+        let long = col("leaf").is_some() || col("score").is_some();
+        let needed: &[&str] = if long { &["leaf", "score"] } else { &["leaves", "scores"] };
+        for need in needed {
+            if col(need).is_none() {
+                bail!("{shown}:1: missing column `{need}` (expected scene,fruit,direction,leaf,score[,union])");
+            }
+        }
+        let (c_scene, c_fruit, c_dir, c_union) = (col("scene"), col("fruit"), col("direction"), col("union"));
+        let mut queries: HashMap<(u32, u32, usize), Entry> = HashMap::new();
+        for rec in rdr.records() {
+            let rec = rec.map_err(|e| anyhow::anyhow!("{shown}: {e}"))?;
+            let line = rec.position().map(|p| p.line()).unwrap_or(0);
+            let int = |c: Option<usize>, n: &str| -> Result<u32> {
+                let v = field(&rec, c);
+                v.parse::<u32>().map_err(|_| anyhow::anyhow!("{shown}:{line}: column `{n}`: `{v}` is not a non-negative integer"))
+            };
+            let num = |v: &str, n: &str| -> Result<f64> {
+                match v.parse::<f64>() {
+                    Ok(x) if !x.is_nan() => Ok(x),
+                    _ => bail!("{shown}:{line}: column `{n}`: `{v}` is not a number"),
+                }
+            };
+            let scene = int(c_scene, "scene")?;
+            let fruit = int(c_fruit, "fruit")?;
+            let k = int(c_dir, "direction")? as usize;
+            if k >= K {
+                bail!("{shown}:{line}: column `direction`: {k} is not a direction 0–{}", K - 1);
+            }
+            let union = match field(&rec, c_union) {
+                "" => None,
+                v => {
+                    let u = num(v, "union")?;
+                    if !(0.0..=1.0).contains(&u) {
+                        bail!("{shown}:{line}: column `union`: {u} is outside [0, 1]");
+                    }
+                    Some(u)
+                }
+            };
+            let entry = queries.entry((scene, fruit, k)).or_insert(Entry { line, leaves: Vec::new(), union });
+            if long {
+                let leaf = int(col("leaf"), "leaf")?;
+                let score = num(field(&rec, col("score")), "score")?;
+                entry.leaves.push((leaf, score, line));
+            } else {
+                let (ls, ss) = (field(&rec, col("leaves")), field(&rec, col("scores")));
+                let ls: Vec<&str> = ls.split(';').filter(|x| !x.is_empty()).collect();
+                let ss: Vec<&str> = ss.split(';').filter(|x| !x.is_empty()).collect();
+                if ls.len() != ss.len() {
+                    bail!("{shown}:{line}: column `scores`: {} scores for {} leaves", ss.len(), ls.len());
+                }
+                for (l, s) in ls.iter().zip(&ss) {
+                    let leaf = l.parse::<u32>().map_err(|_| anyhow::anyhow!("{shown}:{line}: column `leaves`: `{l}` is not a leaf id"))?;
+                    entry.leaves.push((leaf, num(s, "scores")?, line));
+                }
+            }
+        }
+        Ok(Self { name: name.to_string(), path: path.to_path_buf(), queries })
+    }
+}
+
+impl Ranker for CsvRanker {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn check(&self, scenes: u32) -> Result<()> {
+        if let Some(e) = self.queries.iter().filter(|((s, _, _), _)| *s >= scenes).map(|(_, e)| e).min_by_key(|e| e.line) {
+            let scene = self.queries.iter().find(|(_, x)| x.line == e.line).map(|(k, _)| k.0).unwrap_or(0);
+            bail!("{}:{}: column `scene`: unknown scene {scene} (the dataset has {scenes})", self.path.display(), e.line);
+        }
+        Ok(())
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        let organs = &input.loaded.scene.organs;
+        let class_of = |id: u32| organs.get(id as usize).map(|o| o.class);
+        let mut mine: Vec<(&(u32, u32, usize), &Entry)> = self.queries.iter().filter(|((s, _, _), _)| *s == input.index).collect();
+        mine.sort_by_key(|(_, e)| e.line);
+        for ((_, fruit, _), e) in &mine {
+            if class_of(*fruit) != Some(OrganClass::Fruit) {
+                bail!("{}:{}: column `fruit`: scene {} has no fruit {fruit}", self.path.display(), e.line, input.index);
+            }
+            for (leaf, _, line) in &e.leaves {
+                if class_of(*leaf) != Some(OrganClass::Leaf) {
+                    bail!("{}:{line}: column `leaf`: scene {} has no leaf {leaf}", self.path.display(), input.index);
+                }
+            }
+        }
+        Ok(input
+            .labels
+            .fruits
+            .iter()
+            .map(|f| {
+                std::array::from_fn(|k| {
+                    let entry = self.queries.get(&(input.index, f.fruit, k));
+                    let scored: HashMap<u32, f64> = entry.map(|e| e.leaves.iter().map(|(l, s, _)| (*l, *s)).collect()).unwrap_or_default();
+                    Ranking {
+                        scores: f.candidates.iter().map(|c| scored.get(&c.leaf).copied().unwrap_or(f64::NEG_INFINITY)).collect(),
+                        union: entry.and_then(|e| e.union),
+                    }
+                })
+            })
+            .collect())
+    }
+}

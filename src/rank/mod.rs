@@ -1,0 +1,103 @@
+//! Stage 6: rankers. Given a scene, a fruit and a direction, a ranker scores every candidate
+//! leaf (higher = push first) and may estimate the fruit's union occlusion.
+//!
+//! Rankers are pluggable by name (see [`parse_ranker`]): the oracles read the labels, the
+//! geometric baselines read only the observed point cloud, and `csv:PATH` reads rankings made by
+//! any outside model, so users can benchmark their own networks without writing Rust.
+
+pub mod baseline;
+pub mod csv_ranker;
+pub mod eval;
+pub mod oracle;
+pub mod silhouette;
+
+use crate::dataset::LoadedScene;
+use crate::graph::Node;
+use crate::occlusion::{SceneLabels, K};
+use anyhow::{bail, Result};
+
+/// What a ranker sees of one scene.
+pub struct SceneInput<'a> {
+    /// Scene index in its dataset.
+    pub index: u32,
+    /// The scene as read from disk (meshes, cloud, records).
+    pub loaded: &'a LoadedScene,
+    /// Labels of the variant being evaluated: they fix the candidate leaves of every fruit, and
+    /// only the oracles read their values.
+    pub labels: &'a SceneLabels,
+    /// Observed instance nodes (from the cloud), ascending instance id.
+    pub nodes: &'a [Node],
+}
+
+impl SceneInput<'_> {
+    /// The observed node of `instance`.
+    pub fn node(&self, instance: u32) -> Option<&Node> {
+        self.nodes.binary_search_by_key(&instance, |n| n.instance).ok().map(|i| &self.nodes[i])
+    }
+}
+
+/// One ranker's answer for one (fruit, direction) query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ranking {
+    /// One score per candidate leaf, aligned with the labels' candidate list (ascending leaf id).
+    /// Higher ranks first; ties break by ascending leaf id; NaN ranks last.
+    pub scores: Vec<f64>,
+    /// Estimated union occlusion in [0, 1], if the ranker makes one.
+    pub union: Option<f64>,
+}
+
+/// Rankings of a scene: `[fruit index in labels.fruits][direction k]`.
+pub type SceneRanking = Vec<[Ranking; K]>;
+
+/// A leaf ranker.
+pub trait Ranker: Send + Sync {
+    /// The name it was selected by (as given on the command line).
+    fn name(&self) -> &str;
+    /// Ranks every candidate of every fruit of a scene along every direction.
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking>;
+    /// Checks the ranker against the dataset before any work (e.g. a CSV naming scenes that do
+    /// not exist). `scenes` is the dataset's scene count.
+    fn check(&self, _scenes: u32) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Names of the built-in rankers (besides `csv:PATH`).
+pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random", "nearest", "frontal", "silhouette"];
+
+/// Builds a ranker from its name: one of [`RANKER_NAMES`], `random:SEED`, `silhouette:N`
+/// (N points per instance), or `csv:PATH`.
+pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
+    if let Some(path) = name.strip_prefix("csv:") {
+        return Ok(Box::new(csv_ranker::CsvRanker::load(name, std::path::Path::new(path))?));
+    }
+    if let Some(seed) = name.strip_prefix("random:") {
+        let seed: u64 = seed.parse().map_err(|_| anyhow::anyhow!("--ranker {name}: seed `{seed}` is not a non-negative integer"))?;
+        return Ok(Box::new(baseline::RandomRanker { name: name.to_string(), seed }));
+    }
+    if let Some(n) = name.strip_prefix("silhouette:") {
+        let n: usize = n.parse().ok().filter(|&n| n > 0).ok_or_else(|| anyhow::anyhow!("--ranker {name}: `{n}` is not a positive point count"))?;
+        return Ok(Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: Some(n) }));
+    }
+    Ok(match name {
+        "oracle-mass" => Box::new(oracle::OracleRanker { name: name.to_string(), by: oracle::OracleLabel::Mass }),
+        "oracle-exclusive" => Box::new(oracle::OracleRanker { name: name.to_string(), by: oracle::OracleLabel::Exclusive }),
+        "random" => Box::new(baseline::RandomRanker { name: name.to_string(), seed: 0 }),
+        "nearest" => Box::new(baseline::NearestRanker),
+        "frontal" => Box::new(baseline::FrontalRanker),
+        "silhouette" => Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: None }),
+        _ => bail!("--ranker: unknown ranker `{name}`; valid: {}, random:SEED, silhouette:N, csv:PATH", RANKER_NAMES.join(", ")),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranker_names_parse() {
+        assert!(parse_ranker("bogus").err().unwrap().to_string().contains("silhouette"));
+        assert!(parse_ranker("random:x").is_err());
+        assert_eq!(parse_ranker("random:4").unwrap().name(), "random:4");
+    }
+}

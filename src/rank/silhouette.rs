@@ -1,0 +1,120 @@
+//! `silhouette`: a strong non-learned baseline. Each leaf's observed points in front of the
+//! fruit are projected onto the view plane and scored by the fraction of the fruit's projected
+//! disc they cover; the union estimate is the covered fraction of the disc by all leaves.
+//!
+//! It differs from the labels in what a robot cannot know: the fruit is a disc fitted to its
+//! projected points (radius = 95th percentile of their distances from the projected centroid),
+//! and "in front" means nearer the viewer than the fruit's centroid, not than its surface.
+
+use super::{Ranker, Ranking, SceneInput, SceneRanking};
+use crate::graph::nodes::instance_indices;
+use crate::occlusion::{FruitLabels, K};
+use crate::occlusion::view::view_basis;
+use crate::occlusion::zbuffer::SPLAT_RADIUS;
+use crate::plant::OrganClass;
+use anyhow::{Context, Result};
+use parry3d::math::Vec3;
+use rayon::prelude::*;
+use std::collections::{HashMap, HashSet};
+
+/// The silhouette-overlap ranker.
+pub struct SilhouetteRanker {
+    /// Selected name.
+    pub name: String,
+    /// Points per instance it may use (`silhouette:N`, evenly strided through the instance's
+    /// points), or all of them; with fewer points each splat grows so that it covers the same
+    /// area per point as the full cloud. `silhouette:128` sees what the network sees (N_p = 128).
+    pub points_per_instance: Option<usize>,
+}
+
+/// Pixels (in units of the voxel size) whose centres lie within `r` of the projected point.
+fn splat(a: f32, b: f32, r: f32, out: &mut impl FnMut(i32, i32)) {
+    let (x0, x1) = ((a - r - 0.5).floor() as i32, (a + r - 0.5).ceil() as i32);
+    let (y0, y1) = ((b - r - 0.5).floor() as i32, (b + r - 0.5).ceil() as i32);
+    for x in x0..=x1 {
+        for y in y0..=y1 {
+            let (dx, dy) = (x as f32 + 0.5 - a, y as f32 + 0.5 - b);
+            if dx * dx + dy * dy <= r * r {
+                out(x, y);
+            }
+        }
+    }
+}
+
+struct ScenePoints {
+    /// Points of every leaf, with the leaf id and its splat radius in pixels.
+    leaves: Vec<(u32, Vec3, f32)>,
+    /// Points per fruit id.
+    fruits: HashMap<u32, Vec<Vec3>>,
+}
+
+fn rank_fruit(sp: &ScenePoints, f: &FruitLabels, s: f32) -> Result<[Ranking; K]> {
+    let pts = sp.fruits.get(&f.fruit).with_context(|| format!("fruit {} has no points in cloud.ply", f.fruit))?;
+    let centroid = pts.iter().copied().fold(Vec3::ZERO, |a, p| a + p) / pts.len() as f32;
+    let cand_index: HashMap<u32, usize> = f.candidates.iter().enumerate().map(|(i, c)| (c.leaf, i)).collect();
+    let rankings: Vec<Ranking> = (0..K)
+        .map(|k| {
+            let d = f.frame.direction(k);
+            let (u, v) = view_basis(d);
+            let project = |p: Vec3| ((p - centroid).dot(u) / s, (p - centroid).dot(v) / s);
+            let mut radii: Vec<f32> = pts.iter().map(|&p| { let (a, b) = project(p); (a * a + b * b).sqrt() }).collect();
+            radii.sort_by(f32::total_cmp);
+            let r = radii[((radii.len() as f32 * 0.95) as usize).min(radii.len() - 1)].max(0.5);
+            let mut disc = HashSet::new();
+            splat(0.0, 0.0, r, &mut |x, y| {
+                disc.insert((x, y));
+            });
+            let mut per_leaf: Vec<HashSet<(i32, i32)>> = vec![HashSet::new(); f.candidates.len()];
+            let mut any = HashSet::new();
+            let reach = r + 1.0;
+            for &(leaf, p, splat_r) in &sp.leaves {
+                if (p - centroid).dot(d) <= 0.0 {
+                    continue;
+                }
+                let (a, b) = project(p);
+                if a * a + b * b > reach * reach {
+                    continue;
+                }
+                let slot = cand_index.get(&leaf).copied();
+                splat(a, b, splat_r, &mut |x, y| {
+                    if disc.contains(&(x, y)) {
+                        any.insert((x, y));
+                        if let Some(i) = slot {
+                            per_leaf[i].insert((x, y));
+                        }
+                    }
+                });
+            }
+            let n = disc.len().max(1) as f64;
+            Ranking { scores: per_leaf.iter().map(|c| c.len() as f64 / n).collect(), union: Some(any.len() as f64 / n) }
+        })
+        .collect();
+    rankings.try_into().map_err(|_| anyhow::anyhow!("internal: direction count"))
+}
+
+impl Ranker for SilhouetteRanker {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        let cloud = &input.loaded.cloud;
+        let mut sp = ScenePoints { leaves: Vec::new(), fruits: HashMap::new() };
+        for (inst, all) in instance_indices(cloud) {
+            let idx: Vec<usize> = match self.points_per_instance {
+                Some(n) if n < all.len() => (0..n).map(|j| all[j * all.len() / n]).collect(),
+                _ => all.clone(),
+            };
+            let splat_r = SPLAT_RADIUS * (all.len() as f32 / idx.len() as f32).sqrt();
+            match OrganClass::from_id(cloud.class[idx[0]]) {
+                Some(OrganClass::Leaf) => sp.leaves.extend(idx.iter().map(|&i| (inst, Vec3::from_array(cloud.points[i]), splat_r))),
+                Some(OrganClass::Fruit) => {
+                    sp.fruits.insert(inst, idx.iter().map(|&i| Vec3::from_array(cloud.points[i])).collect());
+                }
+                _ => {}
+            }
+        }
+        let s = input.labels.voxel_size;
+        input.labels.fruits.par_iter().map(|f| rank_fruit(&sp, f, s)).collect()
+    }
+}
