@@ -110,6 +110,9 @@ enum Command {
     Summary {
         /// Dataset folder.
         dir: PathBuf,
+        /// Also build every scene's candidate graph and report the recall of true attachments.
+        #[arg(long)]
+        graph: bool,
     },
     /// Print the default generator config as TOML.
     DefaultConfig,
@@ -213,8 +216,15 @@ fn run(cli: Cli) -> Result<()> {
             let b = sgdor::bench::bench_generate(scenes, seed, !no_labels)?;
             println!("{}", b.summary());
         }
-        Command::Summary { dir } => {
+        Command::Summary { dir, graph } => {
             print!("{}", dataset::summary::summarize(&dir)?.table());
+            if graph {
+                let r = sgdor::graph::recall::graph_recall(&dir)?;
+                println!(
+                    "candidate graph: {:.0} directed edges/scene; attachment recall {:.4} (E_kNN ∪ E_rad ∪ E_stem), {:.4} without E_stem, over {} attachments",
+                    r.edges_per_scene, r.full, r.without_stem_edges, r.attachments
+                );
+            }
         }
         Command::Bench { what: BenchCommand::Label { scenes, rays, blades } } => {
             let r = sgdor::occlusion::bench::run(&sgdor::occlusion::bench::BenchOptions { scenes, rays, blades })?;

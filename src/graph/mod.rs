@@ -8,6 +8,7 @@
 pub mod candidates;
 pub mod nodes;
 pub mod pair;
+pub mod recall;
 
 pub use candidates::{build_candidate_graph, CandidateEdge, CandidateGraph, GraphConfig, EDGE_KNN, EDGE_RADIUS, EDGE_STEM};
 pub use nodes::{nodes_from_cloud, Node};
