@@ -6,9 +6,79 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A closed real interval `[min, max]`, sampled uniformly.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// A closed real interval `[min, max]`, sampled uniformly. In files it is `[min, max]`, or a
+/// single number for a fixed value (handy as a sweep axis: `"plant.stem.height" = [0.8, 1.2]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Span(pub f64, pub f64);
+
+impl<'de> Deserialize<'de> for Span {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let (a, b) = d.deserialize_any(PairVisitor::<f64>(std::marker::PhantomData))?;
+        Ok(Span(a, b))
+    }
+}
+
+impl<'de> Deserialize<'de> for CountSpan {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let (a, b) = d.deserialize_any(PairVisitor::<u32>(std::marker::PhantomData))?;
+        Ok(CountSpan(a, b))
+    }
+}
+
+/// Conversion of a file number into a span bound.
+trait Bound: Sized + Copy {
+    const WHAT: &'static str;
+    fn from_f64(x: f64) -> Option<Self>;
+    fn from_i64(x: i64) -> Option<Self>;
+}
+
+impl Bound for f64 {
+    const WHAT: &'static str = "a number or [min, max]";
+    fn from_f64(x: f64) -> Option<Self> {
+        Some(x)
+    }
+    fn from_i64(x: i64) -> Option<Self> {
+        Some(x as f64)
+    }
+}
+
+impl Bound for u32 {
+    const WHAT: &'static str = "a non-negative integer or [min, max] of them";
+    fn from_f64(_: f64) -> Option<Self> {
+        None
+    }
+    fn from_i64(x: i64) -> Option<Self> {
+        u32::try_from(x).ok()
+    }
+}
+
+struct PairVisitor<T>(std::marker::PhantomData<T>);
+
+impl<'de, T: Bound + Deserialize<'de>> serde::de::Visitor<'de> for PairVisitor<T> {
+    type Value = (T, T);
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(T::WHAT)
+    }
+    fn visit_f64<E: serde::de::Error>(self, x: f64) -> Result<Self::Value, E> {
+        T::from_f64(x).map(|v| (v, v)).ok_or_else(|| E::invalid_type(serde::de::Unexpected::Float(x), &self))
+    }
+    fn visit_i64<E: serde::de::Error>(self, x: i64) -> Result<Self::Value, E> {
+        T::from_i64(x).map(|v| (v, v)).ok_or_else(|| E::invalid_value(serde::de::Unexpected::Signed(x), &self))
+    }
+    fn visit_u64<E: serde::de::Error>(self, x: u64) -> Result<Self::Value, E> {
+        let v = i64::try_from(x).map_err(|_| E::invalid_value(serde::de::Unexpected::Unsigned(x), &self))?;
+        self.visit_i64(v)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        use serde::de::Error;
+        let a: T = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(0, &self))?;
+        let b: T = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(1, &self))?;
+        if seq.next_element::<T>()?.is_some() {
+            return Err(A::Error::invalid_length(3, &self));
+        }
+        Ok((a, b))
+    }
+}
 
 impl Span {
     /// Lower bound.
@@ -26,8 +96,8 @@ impl Span {
     }
 }
 
-/// A closed integer interval `[min, max]`, sampled uniformly.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// A closed integer interval `[min, max]`, sampled uniformly (a single integer = fixed).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub struct CountSpan(pub u32, pub u32);
 
 impl CountSpan {
@@ -350,6 +420,20 @@ impl PlantConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spans_read_as_pairs_or_single_values() {
+        let c: PlantConfig = toml::from_str("[row]\nstems_per_row = 4\nstem_spacing = 0.3\n[stem]\nheight = [1, 1.2]\n").unwrap();
+        assert_eq!(c.row.stems_per_row, CountSpan(4, 4));
+        assert_eq!(c.row.stem_spacing, Span(0.3, 0.3));
+        assert_eq!(c.stem.height, Span(1.0, 1.2));
+        for bad in ["[row]\nstems_per_row = 2.5\n", "[row]\nstems_per_row = [1, 2, 3]\n", "[stem]\nheight = \"tall\"\n", "[row]\nrows = -1\n"] {
+            assert!(toml::from_str::<PlantConfig>(bad).is_err(), "{bad}");
+        }
+        // Serialised form is always [min, max] and reads back equal.
+        let d = PlantConfig::default();
+        assert_eq!(toml::from_str::<PlantConfig>(&toml::to_string(&d).unwrap()).unwrap(), d);
+    }
 
     #[test]
     fn defaults_are_valid() {
