@@ -101,6 +101,29 @@ enum Command {
         #[arg(long)]
         per_query: Option<PathBuf>,
     },
+    /// Run a scenario sweep (generate → label → rank → eval per cell), resumable and shardable.
+    Sweep {
+        /// Scenario file (scenarios/*.toml).
+        scenario: PathBuf,
+        /// Cells run at once (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only every N-th cell, starting at I (for cluster array jobs); join with `merge`.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Output folder (default results/NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Join the outputs of sharded sweeps into one folder and write the final tables and plots.
+    Merge {
+        /// Sweep output folders (one per shard).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Folder to write the merged sweep to.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]
@@ -198,6 +221,23 @@ fn run(cli: Cli) -> Result<()> {
             };
             img.save_png(&out)?;
             eprintln!("wrote {}", out.display());
+        }
+        Command::Sweep { scenario, jobs, shard, out } => {
+            let shard = shard.as_deref().map(sgdor::sweep::run::parse_shard).transpose()?;
+            let t = std::time::Instant::now();
+            let r = sgdor::sweep::run_sweep(&sgdor::sweep::SweepOptions { scenario, out, jobs, shard, progress: true })?;
+            eprintln!("sweep: {} cells run, {} already finished, {} in total, {:.1} s", r.ran, r.skipped, r.total, t.elapsed().as_secs_f64());
+            if r.complete {
+                print!("{}", r.table);
+                eprintln!("wrote {}/{{cells,eval,summary}}.csv and plots", r.out.display());
+            } else {
+                eprintln!("not every cell is finished yet (other shards?); join the shard folders with `sgdor merge`");
+            }
+        }
+        Command::Merge { dirs, out } => {
+            let r = sgdor::sweep::merge_sweeps(&dirs, &out)?;
+            print!("{}", r.table);
+            eprintln!("merged {} cells into {}", r.total, r.out.display());
         }
         Command::Label { dir, variant } => {
             let variant: LabelVariant = variant.parse().map_err(|e| anyhow::anyhow!("--variant: {e}"))?;

@@ -230,38 +230,45 @@ fn opt(x: Option<f64>) -> String {
     x.map(|v| format!("{v:.6}")).unwrap_or_default()
 }
 
+/// Columns of the eval CSV.
+pub const EVAL_HEADER: [&str; 21] = [
+    "ranker", "variant", "split", "scenes", "queries", "pairs", "ndcg3", "r1", "r3", "mass_at_k3", "mae_low", "mae_mid", "mae_high", "n_low", "n_mid", "n_high",
+    "occl_dir_f1", "occl_dir_threshold", "edge_f1", "mae_dc", "mae_de",
+];
+
+/// The fields of one eval CSV row, in [`EVAL_HEADER`] order.
+pub fn eval_record(r: &EvalRow, variant: LabelVariant, split: SplitChoice) -> Vec<String> {
+    vec![
+        r.ranker.clone(),
+        variant.to_string(),
+        format!("{split:?}").to_lowercase(),
+        r.scenes.to_string(),
+        r.queries.to_string(),
+        r.pairs.to_string(),
+        opt(r.ndcg3),
+        opt(r.r1),
+        opt(r.r3),
+        opt(r.mass_at_k3),
+        opt(r.mae_low),
+        opt(r.mae_mid),
+        opt(r.mae_high),
+        r.bins[0].to_string(),
+        r.bins[1].to_string(),
+        r.bins[2].to_string(),
+        opt(r.occl_dir_f1),
+        opt(r.occl_dir_threshold),
+        opt(r.edge_f1),
+        opt(r.mae_dc),
+        opt(r.mae_de),
+    ]
+}
+
 /// The eval CSV: one row per ranker.
 pub fn eval_csv(rows: &[EvalRow], variant: LabelVariant, split: SplitChoice) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
-        "ranker", "variant", "split", "scenes", "queries", "pairs", "ndcg3", "r1", "r3", "mass_at_k3", "mae_low", "mae_mid", "mae_high", "n_low", "n_mid",
-        "n_high", "occl_dir_f1", "occl_dir_threshold", "edge_f1", "mae_dc", "mae_de",
-    ])?;
-    let split = format!("{split:?}").to_lowercase();
+    w.write_record(EVAL_HEADER)?;
     for r in rows {
-        w.write_record([
-            r.ranker.clone(),
-            variant.to_string(),
-            split.clone(),
-            r.scenes.to_string(),
-            r.queries.to_string(),
-            r.pairs.to_string(),
-            opt(r.ndcg3),
-            opt(r.r1),
-            opt(r.r3),
-            opt(r.mass_at_k3),
-            opt(r.mae_low),
-            opt(r.mae_mid),
-            opt(r.mae_high),
-            r.bins[0].to_string(),
-            r.bins[1].to_string(),
-            r.bins[2].to_string(),
-            opt(r.occl_dir_f1),
-            opt(r.occl_dir_threshold),
-            opt(r.edge_f1),
-            opt(r.mae_dc),
-            opt(r.mae_de),
-        ])?;
+        w.write_record(eval_record(r, variant, split))?;
     }
     Ok(w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)
 }

@@ -1,0 +1,15 @@
+//! Stage 8: scripted scenario sweeps.
+//!
+//! A scenario file (`scenarios/*.toml`) fixes the generator, labels, rankers and push settings,
+//! plus `[sweep]` axes: dotted setting paths with lists of values. The sweep is the product of
+//! the axes times the seed replicates; each cell is generated, labelled, ranked (and pushed) on
+//! its own, recorded when finished, and the final CSVs are rebuilt from the finished cells in
+//! cell order, so a resumed or sharded-then-merged sweep yields the same bytes as one clean run.
+
+pub mod cells;
+pub mod run;
+pub mod scenario;
+
+pub use cells::{expand_cells, Cell};
+pub use run::{merge_sweeps, run_sweep, SweepOptions};
+pub use scenario::{load_scenario, Scenario};

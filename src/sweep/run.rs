@@ -1,0 +1,361 @@
+//! Running, resuming, sharding and merging sweeps, and the tables and plots they end in.
+
+use super::cells::{axis_label, expand_cells, Cell};
+use super::scenario::{load_scenario, parse_scenario, Scenario};
+use crate::dataset::label::label_dataset;
+use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use crate::metrics::bootstrap_mean_ci95;
+use crate::occlusion::LabelVariant;
+use crate::rank::eval::{eval_record, evaluate, EvalOptions, SplitChoice, EVAL_HEADER};
+use crate::report::plots::{bar_chart, line_chart, Estimate};
+use crate::util::write_atomic;
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// How to run a sweep.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    /// Scenario file.
+    pub scenario: PathBuf,
+    /// Output folder (default `results/NAME`).
+    pub out: Option<PathBuf>,
+    /// Cells run at once (default: all cores).
+    pub jobs: Option<usize>,
+    /// Run only cells with `index % n == i`, as `(i, n)`.
+    pub shard: Option<(usize, usize)>,
+    /// Progress bar on stderr.
+    pub progress: bool,
+}
+
+/// What a sweep run did.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Cells in the whole sweep.
+    pub total: usize,
+    /// Cells this run computed.
+    pub ran: usize,
+    /// Cells of this shard found finished and skipped.
+    pub skipped: usize,
+    /// Whether every cell is finished (then the final CSVs and plots were written).
+    pub complete: bool,
+    /// The summary table, when complete.
+    pub table: String,
+}
+
+fn cell_dir(out: &Path, index: usize) -> PathBuf {
+    out.join("cells").join(format!("{index:04}"))
+}
+
+fn cell_done(out: &Path, index: usize) -> bool {
+    cell_dir(out, index).join("cell.json").is_file()
+}
+
+/// Parses `I/N` for `--shard`.
+pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let (i, n) = s.split_once('/').with_context(|| format!("--shard: `{s}` is not I/N"))?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| anyhow::anyhow!("--shard: `{i}` is not a number"))?, n.trim().parse().map_err(|_| anyhow::anyhow!("--shard: `{n}` is not a number"))?);
+    if n == 0 || i >= n {
+        bail!("--shard: need 0 ≤ I < N, got {i}/{n}");
+    }
+    Ok((i, n))
+}
+
+/// The resolved scenario as stored in `OUT/scenario.toml`; two runs belong to one sweep exactly
+/// when these texts are equal.
+fn identity(s: &Scenario) -> Result<String> {
+    Ok(toml::to_string(s)?)
+}
+
+fn axis_names(cells: &[Cell]) -> Vec<String> {
+    cells.first().map(|c| c.axes.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default()
+}
+
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// Generates, labels and evaluates one cell; writes its CSVs, then `cell.json` last.
+fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
+    let s = &cell.scenario;
+    let dir = cell_dir(out, cell.index);
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let ds = dir.join("dataset");
+    let generate = GenerateOptions {
+        out: ds.clone(),
+        scenes: s.scenes,
+        seed: cell.seed,
+        config: GeneratorConfig { plant: s.plant.clone(), cloud: s.cloud.clone() },
+        val_fraction: s.val_fraction,
+        force: true,
+        resume: false,
+        labels: true,
+        progress: false,
+    };
+    generate_dataset(&generate).with_context(|| format!("cell {}", cell.index))?;
+    let variants: Vec<LabelVariant> = s.variants.iter().map(|v| v.parse()).collect::<Result<_>>()?;
+    let split: SplitChoice = s.eval.split.parse()?;
+    let prefix = |w: &mut Vec<String>| {
+        w.push(cell.index.to_string());
+        w.extend(cell.axes.iter().map(|(_, v)| value_text(v)));
+        w.push(cell.replicate.to_string());
+    };
+    let mut eval_w = csv::Writer::from_writer(Vec::new());
+    let mut q_w = csv::Writer::from_writer(Vec::new());
+    for &v in &variants {
+        if v != LabelVariant::Zbuf {
+            label_dataset(&ds, v, false).with_context(|| format!("cell {}", cell.index))?;
+        }
+        let r = evaluate(&EvalOptions { dir: ds.clone(), rankers: s.rankers.clone(), split, variant: v, progress: false }).with_context(|| format!("cell {}", cell.index))?;
+        for (row, queries) in r.rows.iter().zip(&r.queries) {
+            let mut rec = Vec::new();
+            prefix(&mut rec);
+            rec.extend(eval_record(row, v, split));
+            eval_w.write_record(&rec)?;
+            for q in queries {
+                let Some(m) = crate::metrics::evaluate_query(&q.candidates) else { continue };
+                q_w.write_record([
+                    cell.index.to_string(),
+                    row.ranker.clone(),
+                    v.to_string(),
+                    q.scene.to_string(),
+                    q.fruit.to_string(),
+                    q.direction.to_string(),
+                    format!("{:?}", m.ndcg3),
+                    (m.hit1 as u8).to_string(),
+                    (m.hit3 as u8).to_string(),
+                ])?;
+            }
+        }
+    }
+    write_atomic(&dir.join("eval.csv"), &eval_w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
+    write_atomic(&dir.join("eval_queries.csv"), &q_w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
+    let marker = serde_json::json!({ "index": cell.index, "axes": axis_label(&cell.axes), "replicate": cell.replicate, "seed": cell.seed });
+    write_atomic(&dir.join("cell.json"), serde_json::to_string_pretty(&marker)?.as_bytes())
+}
+
+/// Runs (or resumes) a sweep, then writes the final tables and plots if every cell is done.
+pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
+    let scenario = load_scenario(&opts.scenario)?;
+    let cells = expand_cells(&scenario)?;
+    let out = opts.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let ident = identity(&scenario)?;
+    let ident_path = out.join("scenario.toml");
+    match std::fs::read_to_string(&ident_path) {
+        Ok(old) if old != ident => bail!("{}: this folder holds another sweep (its scenario differs); use another --out or remove it", ident_path.display()),
+        Ok(_) => {}
+        Err(_) => write_atomic(&ident_path, ident.as_bytes())?,
+    }
+    let mine: Vec<&Cell> = cells.iter().filter(|c| opts.shard.is_none_or(|(i, n)| c.index % n == i)).collect();
+    let todo: Vec<&Cell> = mine.iter().copied().filter(|c| !cell_done(&out, c.index)).collect();
+    let bar = if opts.progress { ProgressBar::new(todo.len() as u64) } else { ProgressBar::hidden() };
+    bar.set_style(ProgressStyle::with_template("sweep [{bar:40}] {pos}/{len} cells eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    let work = || -> Result<()> {
+        todo.par_iter().try_for_each(|c| {
+            let r = run_cell(c, &out);
+            bar.inc(1);
+            r
+        })
+    };
+    match opts.jobs {
+        Some(0) => bail!("--jobs: must be at least 1"),
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(work)?,
+        None => work()?,
+    }
+    bar.finish_and_clear();
+    let complete = cells.iter().all(|c| cell_done(&out, c.index));
+    let table = if complete { aggregate(&scenario, &cells, &out)? } else { String::new() };
+    Ok(SweepReport { out, total: cells.len(), ran: todo.len(), skipped: mine.len() - todo.len(), complete, table })
+}
+
+/// Joins the cells of shard outputs into `out` and writes the final tables and plots.
+pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
+    let Some(first) = dirs.first() else { bail!("merge: name at least one sweep folder") };
+    let text = std::fs::read_to_string(first.join("scenario.toml")).with_context(|| format!("{}: cannot read", first.join("scenario.toml").display()))?;
+    for d in &dirs[1..] {
+        let p = d.join("scenario.toml");
+        let t = std::fs::read_to_string(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+        if t != text {
+            bail!("{}: a different sweep than {}", p.display(), first.join("scenario.toml").display());
+        }
+    }
+    let scenario = parse_scenario(&text, &first.join("scenario.toml").display().to_string())?;
+    let cells = expand_cells(&scenario)?;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let mut missing = Vec::new();
+    for c in &cells {
+        let Some(src) = dirs.iter().map(|d| cell_dir(d, c.index)).find(|p| p.join("cell.json").is_file()) else {
+            missing.push(c.index);
+            continue;
+        };
+        let dst = cell_dir(out, c.index);
+        if src != dst {
+            std::fs::create_dir_all(&dst).with_context(|| format!("{}: cannot create", dst.display()))?;
+            for f in ["eval.csv", "eval_queries.csv", "cell.json"] {
+                let bytes = std::fs::read(src.join(f)).with_context(|| format!("{}: cannot read", src.join(f).display()))?;
+                write_atomic(&dst.join(f), &bytes)?;
+            }
+        }
+    }
+    if !missing.is_empty() {
+        bail!("merge: {} of {} cells are not finished in any folder given (first: cell {})", missing.len(), cells.len(), missing[0]);
+    }
+    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
+    let table = aggregate(&scenario, &cells, out)?;
+    Ok(SweepReport { out: out.to_path_buf(), total: cells.len(), ran: 0, skipped: cells.len(), complete: true, table })
+}
+
+fn read_rows(path: &Path) -> Result<Vec<csv::StringRecord>> {
+    let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    r.records().map(|x| x.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))).collect()
+}
+
+fn write_rows(path: &Path, header: &[String], rows: &[csv::StringRecord]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(r)?;
+    }
+    write_atomic(path, &w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)
+}
+
+/// Per-query ranking metrics of one (ranker, variant), pooled over a group of cells.
+#[derive(Default)]
+struct Pool {
+    cells: std::collections::BTreeSet<usize>,
+    ndcg3: Vec<f64>,
+    r1: Vec<f64>,
+    r3: Vec<f64>,
+}
+
+fn ci(values: &[f64], seed: u64, label: &str) -> Option<Estimate> {
+    bootstrap_mean_ci95(values, 1000, seed).map(|m| Estimate { label: label.to_string(), mean: m.mean, lo: m.lo, hi: m.hi })
+}
+
+/// Writes `cells.csv`, `eval.csv`, `summary.csv` and the plots from the finished cells, in cell
+/// order; returns the summary as a terminal table.
+fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
+    let axes = axis_names(cells);
+    let mut header = vec!["cell".to_string()];
+    header.extend(axes.iter().cloned());
+    header.push("replicate".into());
+    let mut cells_rows = Vec::new();
+    let mut eval_rows = Vec::new();
+    // (ranker, variant, axis values) -> pooled queries; BTreeMap keeps the output order stable.
+    let mut pools: BTreeMap<(String, String, Vec<String>), Pool> = BTreeMap::new();
+    let mut by_ranker: BTreeMap<(String, String), Pool> = BTreeMap::new();
+    let ranker_order: Vec<String> = s.rankers.clone();
+    for c in cells {
+        let dir = cell_dir(out, c.index);
+        let values: Vec<String> = c.axes.iter().map(|(_, v)| value_text(v)).collect();
+        let mut rec = csv::StringRecord::new();
+        rec.push_field(&c.index.to_string());
+        for v in &values {
+            rec.push_field(v);
+        }
+        rec.push_field(&c.replicate.to_string());
+        rec.push_field(&c.seed.to_string());
+        rec.push_field(&c.scenario.scenes.to_string());
+        cells_rows.push(rec);
+        eval_rows.extend(read_rows(&dir.join("eval.csv"))?);
+        for q in read_rows(&dir.join("eval_queries.csv"))? {
+            let (ranker, variant) = (q.get(1).unwrap_or("").to_string(), q.get(2).unwrap_or("").to_string());
+            let num = |i: usize| q.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(f64::NAN);
+            for pool in [pools.entry((ranker.clone(), variant.clone(), values.clone())).or_default(), by_ranker.entry((ranker.clone(), variant.clone())).or_default()] {
+                pool.cells.insert(c.index);
+                pool.ndcg3.push(num(6));
+                pool.r1.push(num(7));
+                pool.r3.push(num(8));
+            }
+        }
+    }
+    let mut cells_header = header.clone();
+    cells_header.extend(["seed".to_string(), "scenes".to_string()]);
+    write_rows(&out.join("cells.csv"), &cells_header, &cells_rows)?;
+    let mut eval_header = header.clone();
+    eval_header.extend(EVAL_HEADER.iter().map(|h| h.to_string()));
+    write_rows(&out.join("eval.csv"), &eval_header, &eval_rows)?;
+
+    let seed = s.seed;
+    let mut sum_header: Vec<String> = vec!["ranker".into(), "variant".into()];
+    sum_header.extend(axes.iter().cloned());
+    sum_header.extend(["cells", "queries", "ndcg3", "ndcg3_lo", "ndcg3_hi", "r1", "r1_lo", "r1_hi", "r3", "r3_lo", "r3_hi"].map(String::from));
+    let mut sum_rows = Vec::new();
+    let rank_pos = |r: &str| ranker_order.iter().position(|x| x == r).unwrap_or(usize::MAX);
+    let mut keys: Vec<&(String, String, Vec<String>)> = pools.keys().collect();
+    keys.sort_by_key(|k| (rank_pos(&k.0), k.1.clone(), k.2.clone()));
+    for key in keys {
+        let p = &pools[key];
+        let mut rec = csv::StringRecord::new();
+        rec.push_field(&key.0);
+        rec.push_field(&key.1);
+        for v in &key.2 {
+            rec.push_field(v);
+        }
+        rec.push_field(&p.cells.len().to_string());
+        rec.push_field(&p.ndcg3.len().to_string());
+        for vals in [&p.ndcg3, &p.r1, &p.r3] {
+            match ci(vals, seed, "") {
+                Some(e) => {
+                    rec.push_field(&format!("{:.6}", e.mean));
+                    rec.push_field(&format!("{:.6}", e.lo));
+                    rec.push_field(&format!("{:.6}", e.hi));
+                }
+                None => {
+                    for _ in 0..3 {
+                        rec.push_field("");
+                    }
+                }
+            }
+        }
+        sum_rows.push(rec);
+    }
+    write_rows(&out.join("summary.csv"), &sum_header, &sum_rows)?;
+
+    // Plots for the first (ground-truth) variant.
+    let variant = s.variants.first().cloned().unwrap_or_else(|| "zbuf".into());
+    let bars: Vec<Estimate> = ranker_order.iter().filter_map(|r| by_ranker.get(&(r.clone(), variant.clone())).and_then(|p| ci(&p.ndcg3, seed, r))).collect();
+    bar_chart(&out.join("ndcg3_by_ranker.png"), &format!("NDCG@3 per ranker ({variant}, 95 % intervals)"), "NDCG@3", &bars)?;
+    for (ai, axis) in axes.iter().enumerate() {
+        let mut ticks: Vec<String> = Vec::new();
+        for c in cells {
+            let t = value_text(&c.axes[ai].1);
+            if !ticks.contains(&t) {
+                ticks.push(t);
+            }
+        }
+        let series: Vec<(String, Vec<Option<Estimate>>)> = ranker_order
+            .iter()
+            .map(|r| {
+                let per_tick = ticks
+                    .iter()
+                    .map(|t| {
+                        let vals: Vec<f64> = pools.iter().filter(|(k, _)| k.0 == *r && k.1 == variant && k.2[ai] == *t).flat_map(|(_, p)| p.ndcg3.iter().copied()).collect();
+                        ci(&vals, seed, t)
+                    })
+                    .collect();
+                (r.clone(), per_tick)
+            })
+            .collect();
+        let file = format!("ndcg3_vs_{}.png", axis.replace(['.', '/'], "_"));
+        line_chart(&out.join(file), &format!("NDCG@3 against {axis} ({variant})"), axis, "NDCG@3", &ticks, &series)?;
+    }
+
+    let mut table = format!("{:<22} {:<9} {:<28} {:>6} {:>8} {:>22} {:>7} {:>7}\n", "ranker", "variant", "axes", "cells", "queries", "NDCG@3 [95% CI]", "R@1", "R@3");
+    for r in &sum_rows {
+        let g = |i: usize| r.get(i).unwrap_or("");
+        let n = 2 + axes.len();
+        let label = if axes.is_empty() { "-".to_string() } else { (0..axes.len()).map(|i| format!("{}={}", axes[i].rsplit('.').next().unwrap_or(""), g(2 + i))).collect::<Vec<_>>().join(" ") };
+        let short = |i: usize| g(i).parse::<f64>().map(|x| format!("{x:.3}")).unwrap_or_else(|_| "-".into());
+        table += &format!("{:<22} {:<9} {:<28} {:>6} {:>8} {:>22} {:>7} {:>7}\n", g(0), g(1), label, g(n), g(n + 1), format!("{} [{}, {}]", short(n + 2), short(n + 3), short(n + 4)), short(n + 5), short(n + 8));
+    }
+    Ok(table)
+}

@@ -1,0 +1,145 @@
+//! `sgdor sweep` and `sgdor merge`: resumable, shardable, byte-stable outputs; bad scenarios.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const SCENARIO: &str = r#"
+name = "t"
+seed = 3
+seeds = 2
+scenes = 2
+rankers = ["oracle-mass", "silhouette", "random"]
+[plant.row]
+rows = 1
+stems_per_row = [2, 3]
+[sweep]
+"plant.leaf.per_node" = [1, 2]
+"#;
+
+fn sgdor(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
+}
+
+fn sweep(scenario: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut a = vec!["sweep", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    a.extend_from_slice(extra);
+    let o = sgdor(&a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// The final tables and plots of a sweep folder.
+fn finals(out: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn setup() -> (tempfile::TempDir, PathBuf) {
+    let t = tempfile::tempdir().unwrap();
+    let s = t.path().join("t.toml");
+    std::fs::write(&s, SCENARIO).unwrap();
+    (t, s)
+}
+
+#[test]
+fn resume_after_a_kill_gives_identical_outputs() {
+    let (t, s) = setup();
+    let clean = t.path().join("clean");
+    sweep(&s, &clean, &[]);
+    let names: Vec<String> = finals(&clean).into_iter().map(|f| f.0).collect();
+    for f in ["cells.csv", "eval.csv", "summary.csv", "ndcg3_by_ranker.png", "ndcg3_vs_plant_leaf_per_node.png", "scenario.toml"] {
+        assert!(names.contains(&f.to_string()), "{f} missing: {names:?}");
+    }
+    // A real kill part-way, then a resume.
+    let killed = t.path().join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sgdor"))
+        .args(["sweep", s.to_str().unwrap(), "--out", killed.to_str().unwrap(), "--jobs", "1"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let _ = child.kill();
+    let _ = child.wait();
+    // Whatever the kill left, no output CSV is truncated: each present one parses whole.
+    for entry in walk(&killed) {
+        if entry.extension().is_some_and(|e| e == "csv") {
+            let mut r = csv::ReaderBuilder::new().flexible(false).from_path(&entry).unwrap();
+            assert!(r.records().all(|x| x.is_ok()), "{} is truncated", entry.display());
+        }
+    }
+    // Also simulate a cell that stopped between its CSVs and its marker.
+    sweep(&s, &killed, &[]);
+    std::fs::remove_file(killed.join("cells/0002/cell.json")).unwrap();
+    std::fs::write(killed.join("cells/0002/eval.csv"), b"cell,garbage\n1,").unwrap();
+    let o = sweep(&s, &killed, &[]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 cells run, 3 already finished"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(finals(&clean) == finals(&killed), "resumed sweep differs from a clean run");
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else { continue };
+        for e in rd {
+            let p = e.unwrap().path();
+            if p.is_dir() { stack.push(p) } else { out.push(p) }
+        }
+    }
+    out
+}
+
+#[test]
+fn shards_merged_equal_the_unsharded_run() {
+    let (t, s) = setup();
+    let whole = t.path().join("whole");
+    sweep(&s, &whole, &[]);
+    let (a, b) = (t.path().join("a"), t.path().join("b"));
+    let o = sweep(&s, &a, &["--shard", "0/2"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("merge"));
+    assert!(!a.join("summary.csv").exists(), "a shard alone must not write the final tables");
+    sweep(&s, &b, &["--shard", "1/2"]);
+    let merged = t.path().join("merged");
+    let o = sgdor(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(finals(&whole) == finals(&merged), "merged shards differ from the unsharded sweep");
+    // Merging an incomplete set is refused.
+    let o = sgdor(&["merge", a.to_str().unwrap(), "--out", t.path().join("m2").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not finished"));
+}
+
+#[test]
+fn bad_scenarios_are_one_line_errors_naming_the_key() {
+    let t = tempfile::tempdir().unwrap();
+    let base = "name = \"t\"\nseed = 1\nrankers = [\"random\"]\n";
+    for (name, extra, needle) in [
+        ("unknown", "colour = \"red\"\n", "colour"),
+        ("nopath", "[sweep]\n\"plant.stems\" = [3, 6]\n", "plant.stems"),
+        ("empty", "[sweep]\n\"plant.row.rows\" = []\n", "plant.row.rows"),
+        ("wrongtype", "[sweep]\n\"cloud.voxel_size\" = [\"fine\"]\n", "cloud.voxel_size"),
+        ("badranker", "", "psychic"),
+        ("badshard", "", "--shard"),
+    ] {
+        let p = t.path().join(format!("{name}.toml"));
+        let text = if name == "badranker" { base.replace("random", "psychic") } else { format!("{base}{extra}") };
+        std::fs::write(&p, text).unwrap();
+        let out = t.path().join(format!("out-{name}"));
+        let mut args = vec!["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        if name == "badshard" {
+            args.extend(["--shard", "2/2"]);
+        }
+        let o = sgdor(&args);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(e.contains(needle), "{name}: {e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{name}: {e}");
+        assert!(!out.exists(), "{name}: output folder created");
+    }
+}
