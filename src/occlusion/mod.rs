@@ -4,12 +4,14 @@
 //! * [`zbuffer`]: the voxel z-buffer labeller (`zbuf`, the training labels).
 //! * [`labels`]: the label data shared by all variants, and [`LabelVariant`].
 //! * [`raycast`]: the ray-cast variants against the organ meshes.
+//! * [`raster`]: the triangle rasteriser with depth peeling that answers their rays by default.
 //! * [`bench`]: throughput of the labellers (`sgdor bench label`).
 //! * [`view`]: view-plane basis and the seeded 5° jitter.
 
 pub mod bench;
 pub mod frame;
 pub mod labels;
+pub mod raster;
 pub mod raycast;
 pub mod view;
 pub mod zbuffer;
@@ -19,7 +21,7 @@ mod tests;
 
 pub use frame::{direction_local, direction_world, frame_from_axis, fruit_frame, FruitFrame, K};
 pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
-pub use raycast::{label_raycast, label_raycast_meshes, MeshScene};
+pub use raycast::{label_raycast, label_raycast_meshes, label_raycast_meshes_with, label_raycast_with, Engine, MeshScene};
 pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, SplatAt, VoxelScene};
 
 use crate::cloud::PointCloud;

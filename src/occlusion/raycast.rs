@@ -21,6 +21,7 @@
 
 use super::frame::K;
 use super::labels::{fruit_labels, DirectionTally, FruitSetup, LabelParams, LabelSetup, LabelVariant, PixelHit, SceneLabels};
+use super::raster::{Cull, Grid, Peeler, Proj, RasterMesh};
 use super::view::{jittered_direction, view_basis};
 use crate::plant::Scene;
 use anyhow::{bail, Result};
@@ -39,6 +40,8 @@ struct MeshOrgan {
     radius: f32,
     /// Mesh vertices (for projected bounds of fruits).
     vertices: Vec<Vec3>,
+    /// The same triangles for the rasteriser.
+    raster: RasterMesh,
 }
 
 /// A scene's organ meshes prepared for ray casting (one parry [`TriMesh`] with its BVH per
@@ -74,7 +77,8 @@ impl MeshScene {
                         Err(e) => bail!("organ {}: invalid mesh: {e}", o.id),
                     }
                 };
-                Ok(MeshOrgan { mesh, centre, radius, vertices: m.vertices.clone() })
+                let raster = RasterMesh::new(&m.vertices, &m.faces);
+                Ok(MeshOrgan { mesh, centre, radius, vertices: m.vertices.clone(), raster })
             })
             .collect();
         Ok(Self { organs: organs? })
@@ -98,7 +102,7 @@ impl MeshScene {
 
 /// A view of one fruit: which rays to cast.
 #[derive(Clone, Copy, Debug)]
-enum Camera {
+pub(crate) enum Camera {
     /// Parallel rays along −d; pixel centres at ((a+½)s, (b+½)s) in (u, v); origins at depth `far`.
     Ortho { d: Vec3, u: Vec3, v: Vec3, s: f32, far: f32 },
     /// Pinhole at `eye` looking along −d; tangent-plane pixel pitch `pitch`.
@@ -107,13 +111,32 @@ enum Camera {
 
 impl Camera {
     #[inline]
-    fn ray(&self, a: i32, b: i32) -> Ray {
+    pub(crate) fn ray(&self, a: i32, b: i32) -> Ray {
         let (fa, fb) = (a as f32 + 0.5, b as f32 + 0.5);
         match *self {
             Camera::Ortho { d, u, v, s, far } => Ray::new(u * (fa * s) + v * (fb * s) + d * far, -d),
             Camera::Persp { eye, d, u, v, pitch } => Ray::new(eye, (-d + u * (fa * pitch) + v * (fb * pitch)).normalize()),
         }
     }
+
+    /// The rasteriser's projection of this camera.
+    fn proj(&self) -> Proj {
+        match *self {
+            Camera::Ortho { u, v, s, .. } => Proj::Ortho { u, v, off_u: 0.0, off_v: 0.0, inv_s: 1.0 / s },
+            Camera::Persp { eye, d, u, v, pitch } => Proj::Persp { eye, u, v, d, pitch },
+        }
+    }
+}
+
+/// Which engine answers the pixel-centre rays of the ray-cast variants. Both give the same
+/// labels (tests compare them pixel by pixel); parry is the reference.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Engine {
+    /// Triangle rasteriser with depth peeling ([`super::raster`]); the default.
+    #[default]
+    Raster,
+    /// One parry BVH ray cast per pixel and organ.
+    Parry,
 }
 
 /// Pixel index range whose centres (index + ½) lie in `[lo, hi]` (pixel units).
@@ -121,16 +144,26 @@ fn centre_range(lo: f32, hi: f32) -> (i32, i32) {
     ((lo - 0.5).ceil() as i32, (hi - 0.5).floor() as i32)
 }
 
-/// Labels one fruit-direction with rays.
-fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Vec3, perspective: bool, s: f32) -> Result<DirectionTally> {
-    let mut tally = DirectionTally::new(fruit.candidates.len());
-    let fo = &ms.organs[fruit.id as usize];
-    let Some(fmesh) = fo.mesh.as_ref() else { return Ok(tally) };
+/// One fruit-direction's view: camera, pixel rect, the organs that may occlude, and the
+/// rasteriser's chunk culling (the same bounds, widened well past rounding).
+struct View {
+    camera: Camera,
+    a: (i32, i32),
+    b: (i32, i32),
+    /// Culled organs (not the fruit) whose bounding sphere can reach a ray in front of the fruit.
+    near: Vec<u32>,
+    cull: Cull,
+}
+
+/// The view of `fruit` (frame origin `c`) along `d`; `None` when the fruit has no mesh.
+fn view(ms: &MeshScene, fruit: u32, c: Vec3, d: Vec3, perspective: bool, s: f32) -> Result<Option<View>> {
+    let fo = &ms.organs[fruit as usize];
+    if fo.mesh.is_none() {
+        return Ok(None);
+    }
     let (u, v) = view_basis(d);
-    let c = Vec3::from_array(fruit.frame.origin);
-    // Culled organs (not the fruit) whose bounding sphere can reach a ray in front of the fruit.
     let mut near: Vec<u32> = Vec::new();
-    let (camera, (a0, a1), (b0, b1)) = if !perspective {
+    if !perspective {
         let inv = 1.0 / s;
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for w in &fo.vertices {
@@ -143,7 +176,7 @@ fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Ve
         let (v0, v1) = ((br.0 as f32 + 0.5) * s, (br.1 as f32 + 0.5) * s);
         let mut far = hi.z;
         for (i, o) in ms.organs.iter().enumerate() {
-            if i as u32 == fruit.id || o.mesh.is_none() {
+            if i as u32 == fruit || o.mesh.is_none() {
                 continue;
             }
             let (cu, cv, cd) = (o.centre.dot(u), o.centre.dot(v), o.centre.dot(d));
@@ -153,7 +186,8 @@ fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Ve
             far = far.max(cd + o.radius);
             near.push(i as u32);
         }
-        (Camera::Ortho { d, u, v, s, far: far + s }, ar, br)
+        let cull = Cull::Ortho { u, v, d, u0: u0 - s, u1: u1 + s, v0: v0 - s, v1: v1 + s, min_depth: lo.z - s };
+        Ok(Some(View { camera: Camera::Ortho { d, u, v, s, far: far + s }, a: ar, b: br, near, cull }))
     } else {
         let eye = c + d * CAMERA_DISTANCE;
         let pitch = s / CAMERA_DISTANCE;
@@ -162,7 +196,7 @@ fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Ve
             let rel = *w - eye;
             let z = -rel.dot(d);
             if z <= 1e-4 {
-                bail!("fruit {} reaches within 0.1 mm of its perspective camera", fruit.id);
+                bail!("fruit {} reaches within 0.1 mm of its perspective camera", fruit);
             }
             let p = Vec3::new(rel.dot(u) / (z * pitch), rel.dot(v) / (z * pitch), z);
             lo = lo.min(p);
@@ -175,7 +209,7 @@ fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Ve
         let ty = corner(br.0).max(corner(br.1));
         let half = (tx * tx + ty * ty).sqrt().atan();
         for (i, o) in ms.organs.iter().enumerate() {
-            if i as u32 == fruit.id || o.mesh.is_none() {
+            if i as u32 == fruit || o.mesh.is_none() {
                 continue;
             }
             let rel = o.centre - eye;
@@ -192,45 +226,121 @@ fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Ve
             }
             near.push(i as u32);
         }
-        (Camera::Persp { eye, d, u, v, pitch }, ar, br)
-    };
-    let mut hits: Vec<PixelHit> = Vec::new();
-    for b in b0..=b1 {
-        for a in a0..=a1 {
-            let ray = camera.ray(a, b);
-            let Some(tf) = fmesh.cast_local_ray(&ray, f32::MAX, false) else { continue };
-            hits.clear();
-            for &i in &near {
-                let o = &ms.organs[i as usize];
-                let w = o.centre - ray.origin;
-                let tp = w.dot(ray.dir);
-                if tp + o.radius < 0.0 || tp - o.radius > tf || w.length_squared() - tp * tp > o.radius * o.radius {
-                    continue;
-                }
-                if let Some(mesh) = o.mesh.as_ref() {
-                    if let Some(t) = mesh.cast_local_ray(&ray, tf, false) {
-                        if t < tf {
-                            hits.push(PixelHit { dist: t, organ: i });
+        let cull = Cull::Persp { eye, d, half: half + 1e-3, max_z: hi.z + s };
+        Ok(Some(View { camera: Camera::Persp { eye, d, u, v, pitch }, a: ar, b: br, near, cull }))
+    }
+}
+
+/// Calls `f(a, b, hits)` for every silhouette pixel of the view, row-major, with the organs
+/// in front of the fruit (each once, unordered), answered by `engine`.
+fn view_pixels(ms: &MeshScene, fruit: u32, view: &View, engine: Engine, mut f: impl FnMut(i32, i32, &mut Vec<PixelHit>)) {
+    let fo = &ms.organs[fruit as usize];
+    let Some(fmesh) = fo.mesh.as_ref() else { return };
+    match engine {
+        Engine::Parry => {
+            let mut hits: Vec<PixelHit> = Vec::new();
+            for b in view.b.0..=view.b.1 {
+                for a in view.a.0..=view.a.1 {
+                    let ray = view.camera.ray(a, b);
+                    let Some(tf) = fmesh.cast_local_ray(&ray, f32::MAX, false) else { continue };
+                    hits.clear();
+                    for &i in &view.near {
+                        let o = &ms.organs[i as usize];
+                        let w = o.centre - ray.origin;
+                        let tp = w.dot(ray.dir);
+                        if tp + o.radius < 0.0 || tp - o.radius > tf || w.length_squared() - tp * tp > o.radius * o.radius {
+                            continue;
+                        }
+                        if let Some(mesh) = o.mesh.as_ref() {
+                            if let Some(t) = mesh.cast_local_ray(&ray, tf, false) {
+                                if t < tf {
+                                    hits.push(PixelHit { dist: t, organ: i });
+                                }
+                            }
                         }
                     }
+                    f(a, b, &mut hits);
                 }
             }
-            tally.add_pixel(&mut hits, &setup.classes, &fruit.candidate_of);
+        }
+        Engine::Raster => {
+            let cam = view.camera;
+            let grid = Grid::new(view.a, view.b, cam.proj(), |a, b| cam.ray(a, b));
+            let mut peel = Peeler::new(grid);
+            peel.fruit_pass(&fo.raster, Some(fmesh));
+            for &i in &view.near {
+                let o = &ms.organs[i as usize];
+                peel.organ_pass(i, &o.raster, &view.cull, Some((o.centre, o.radius)), o.mesh.as_ref());
+            }
+            peel.for_each_pixel(|(a, b), hits| f(a, b, hits));
         }
     }
+}
+
+/// Labels one fruit-direction.
+fn label_direction(ms: &MeshScene, setup: &LabelSetup, fruit: &FruitSetup, d: Vec3, perspective: bool, s: f32, engine: Engine) -> Result<DirectionTally> {
+    let mut tally = DirectionTally::new(fruit.candidates.len());
+    let c = Vec3::from_array(fruit.frame.origin);
+    let Some(view) = view(ms, fruit.id, c, d, perspective, s)? else { return Ok(tally) };
+    view_pixels(ms, fruit.id, &view, engine, |_, _, hits| tally.add_pixel(hits, &setup.classes, &fruit.candidate_of));
     Ok(tally)
+}
+
+/// View direction of fruit `f`'s direction `k` for `variant` (jittered for `_j1`).
+fn variant_direction(scene: &Scene, f: &FruitSetup, k: usize, variant: LabelVariant) -> Vec3 {
+    let d = f.frame.direction(k);
+    if variant.jittered() { jittered_direction(d, scene.seed, f.id, k) } else { d }
+}
+
+/// Every silhouette pixel `(a, b)` of every fruit-direction `(fruit, k)` of a ray-cast
+/// `variant`, with its occluders sorted nearest first (ties by organ id), from `engine`: the
+/// per-pixel answers the labels are counted from (for comparing engines).
+#[cfg(test)]
+#[allow(clippy::type_complexity)]
+pub(crate) fn variant_pixels(scene: &Scene, ms: &MeshScene, variant: LabelVariant, params: &LabelParams, engine: Engine) -> Result<Vec<((u32, usize), Vec<((i32, i32), Vec<PixelHit>)>)>> {
+    if variant == LabelVariant::Zbuf {
+        bail!("`zbuf` is the voxel labeller, not a ray-cast variant");
+    }
+    let setup = LabelSetup::new(scene, params)?;
+    let perspective = matches!(variant, LabelVariant::PerspJ0 | LabelVariant::PerspJ1);
+    (0..setup.fruits.len() * K)
+        .into_par_iter()
+        .map(|idx| {
+            let (f, k) = (&setup.fruits[idx / K], idx % K);
+            let d = variant_direction(scene, f, k, variant);
+            let mut out = Vec::new();
+            if let Some(view) = view(ms, f.id, Vec3::from_array(f.frame.origin), d, perspective, params.voxel_size)? {
+                view_pixels(ms, f.id, &view, engine, |a, b, hits| {
+                    hits.sort_unstable_by(|x, y| x.dist.total_cmp(&y.dist).then(x.organ.cmp(&y.organ)));
+                    out.push(((a, b), hits.clone()));
+                });
+            }
+            Ok(((f.id, k), out))
+        })
+        .collect()
 }
 
 /// Ray-cast labels of every fruit of `scene` for a ray-cast `variant` (not `zbuf`).
 /// `params.voxel_size` is the pixel size. Fruits × directions run in parallel; the result does
 /// not depend on the thread count.
+/// Answered by the default engine, the rasteriser ([`Engine::Raster`]).
 pub fn label_raycast(scene: &Scene, variant: LabelVariant, params: &LabelParams) -> Result<SceneLabels> {
+    label_raycast_with(scene, variant, params, Engine::default())
+}
+
+/// As [`label_raycast`], with the engine chosen.
+pub fn label_raycast_with(scene: &Scene, variant: LabelVariant, params: &LabelParams, engine: Engine) -> Result<SceneLabels> {
     let ms = MeshScene::new(scene)?;
-    label_raycast_meshes(scene, &ms, variant, params)
+    label_raycast_meshes_with(scene, &ms, variant, params, engine)
 }
 
 /// As [`label_raycast`], with prepared meshes.
 pub fn label_raycast_meshes(scene: &Scene, ms: &MeshScene, variant: LabelVariant, params: &LabelParams) -> Result<SceneLabels> {
+    label_raycast_meshes_with(scene, ms, variant, params, Engine::default())
+}
+
+/// As [`label_raycast_meshes`], with the engine chosen.
+pub fn label_raycast_meshes_with(scene: &Scene, ms: &MeshScene, variant: LabelVariant, params: &LabelParams, engine: Engine) -> Result<SceneLabels> {
     if variant == LabelVariant::Zbuf {
         bail!("`zbuf` is the voxel labeller, not a ray-cast variant");
     }
@@ -243,11 +353,8 @@ pub fn label_raycast_meshes(scene: &Scene, ms: &MeshScene, variant: LabelVariant
         .into_par_iter()
         .map(|idx| {
             let (f, k) = (&setup.fruits[idx / K], idx % K);
-            let mut d = f.frame.direction(k);
-            if variant.jittered() {
-                d = jittered_direction(d, scene.seed, f.id, k);
-            }
-            label_direction(ms, &setup, f, d, perspective, params.voxel_size)
+            let d = variant_direction(scene, f, k, variant);
+            label_direction(ms, &setup, f, d, perspective, params.voxel_size, engine)
         })
         .collect();
     let tallies = tallies?;

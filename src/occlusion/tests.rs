@@ -415,3 +415,125 @@ fn report_bench() {
     let r = super::bench::run(&super::bench::BenchOptions::default()).unwrap();
     eprintln!("{r}");
 }
+
+// ---- Rasteriser (default engine) against parry (reference) ----
+
+use super::raycast::{label_raycast_with, variant_pixels, Engine, MeshScene};
+
+const RAY_VARIANTS: [LabelVariant; 4] = [LabelVariant::OrthoJ0, LabelVariant::OrthoJ1, LabelVariant::PerspJ0, LabelVariant::PerspJ1];
+
+/// Every silhouette pixel of every fruit-direction: the same pixels, the same occluders in the
+/// same order, the same depths to the bit. Returns (pixels, occluder hits) compared.
+fn assert_engines_agree(scene: &Scene, v: LabelVariant, params: &LabelParams) -> (usize, usize) {
+    let ms = MeshScene::new(scene).unwrap();
+    let r = variant_pixels(scene, &ms, v, params, Engine::Raster).unwrap();
+    let p = variant_pixels(scene, &ms, v, params, Engine::Parry).unwrap();
+    assert_eq!(r.len(), p.len());
+    let (mut px, mut hits) = (0, 0);
+    for ((rk, rp), (pk, pp)) in r.iter().zip(&p) {
+        assert_eq!(rk, pk);
+        let rs: Vec<_> = rp.iter().map(|(a, _)| *a).collect();
+        let ps: Vec<_> = pp.iter().map(|(a, _)| *a).collect();
+        assert_eq!(rs, ps, "{v} fruit-direction {rk:?}: silhouettes differ");
+        for ((a, rh), (_, ph)) in rp.iter().zip(pp) {
+            let rh: Vec<_> = rh.iter().map(|h| (h.organ, h.dist.to_bits())).collect();
+            let ph: Vec<_> = ph.iter().map(|h| (h.organ, h.dist.to_bits())).collect();
+            assert_eq!(rh, ph, "{v} fruit-direction {rk:?} pixel {a:?}");
+            hits += rh.len();
+        }
+        px += rp.len();
+    }
+    (px, hits)
+}
+
+#[test]
+fn raster_equals_parry_on_generated_scenes_every_variant() {
+    for seed in [1u64, 2, 3] {
+        let (scene, _) = generated(seed);
+        for v in RAY_VARIANTS {
+            let (px, hits) = assert_engines_agree(&scene, v, &LabelParams::new(S));
+            assert!(px > 10_000 && hits > 1_000, "seed {seed} {v}: {px} pixels, {hits} hits");
+            let r = label_raycast_with(&scene, v, &LabelParams::new(S), Engine::Raster).unwrap();
+            let p = label_raycast_with(&scene, v, &LabelParams::new(S), Engine::Parry).unwrap();
+            assert_eq!(r, p, "seed {seed} {v}");
+        }
+    }
+}
+
+#[test]
+fn raster_is_the_default_and_deterministic_across_thread_counts() {
+    let (scene, _) = generated(5);
+    for v in [LabelVariant::OrthoJ1, LabelVariant::PerspJ0] {
+        let a = label_raycast(&scene, v, &LabelParams::new(S)).unwrap();
+        assert_eq!(a, label_raycast_with(&scene, v, &LabelParams::new(S), Engine::Raster).unwrap());
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let one = pool.install(|| label_raycast(&scene, v, &LabelParams::new(S)).unwrap());
+        assert_eq!(a, one, "{v}");
+        assert_eq!(a, label_raycast(&scene, v, &LabelParams::new(S)).unwrap());
+    }
+}
+
+/// A square leaf whose corners and diagonal lie exactly on pixel centres of the +y view
+/// (u = −x, v = z; pixel centres at x = −(a+½)s, z = (b+½)s, reproduced with the same f32
+/// operations). Both engines agree on every pixel: all 49 interior centres, the 7 interior
+/// centres on the shared diagonal counted once per pixel, and of the 32 outline centres only
+/// those parry keeps — its BVH slab test drops boxes whose face plane holds a ray with a zero
+/// direction component (0 · ∞ = NaN), which the rasteriser reproduces by handing hits near box
+/// faces to parry (the rasteriser alone keeps all 81: `raster::tests`).
+#[test]
+fn pixel_centres_exactly_on_edges_match_parry() {
+    let (zc, r) = (0.5f32, 0.03f32);
+    let fruit = sphere_mesh(Vec3::new(0.0, 0.0, zc), r);
+    let (a0, a1, b0, b1) = (-5i32, 3i32, 120i32, 128i32);
+    let x = |a: i32| -((a as f32 + 0.5) * S);
+    let z = |b: i32| (b as f32 + 0.5) * S;
+    let leaf = OrganMesh {
+        vertices: vec![Vec3::new(x(a0), 0.05, z(b0)), Vec3::new(x(a1), 0.05, z(b0)), Vec3::new(x(a1), 0.05, z(b1)), Vec3::new(x(a0), 0.05, z(b1))],
+        faces: vec![[0, 1, 2], [0, 2, 3]],
+        parts: vec![1, 1],
+    };
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, leaf)]);
+    let ms = MeshScene::new(&scene).unwrap();
+    for v in [LabelVariant::OrthoJ0, LabelVariant::PerspJ0] {
+        assert_engines_agree(&scene, v, &LabelParams::new(S));
+    }
+    let pix = variant_pixels(&scene, &ms, LabelVariant::OrthoJ0, &LabelParams::new(S), Engine::Raster).unwrap();
+    let (_, plus_y) = pix.iter().find(|((f, k), _)| *f == 1 && *k == K_PLUS_Y).unwrap();
+    let covered: Vec<(i32, i32)> = plus_y.iter().filter(|(_, h)| h.iter().any(|h| h.organ == 2)).map(|(p, _)| *p).collect();
+    let on_outline = covered.iter().filter(|(a, b)| *a == a0 || *a == a1 || *b == b0 || *b == b1).count();
+    let on_diagonal = covered.iter().filter(|(a, b)| a - a0 == b - b0).count();
+    let interior = covered.len() - on_outline;
+    let diagonal_interior = covered.iter().filter(|(a, b)| a - a0 == b - b0 && *a != a0 && *a != a1).count();
+    assert_eq!((interior, diagonal_interior), (49, 7), "{covered:?}");
+    assert!(on_outline < 32 && on_diagonal >= 7, "{on_outline} {on_diagonal}");
+    assert!(plus_y.iter().all(|(_, h)| h.iter().filter(|h| h.organ == 2).count() <= 1));
+}
+
+/// A pinhole view with a leaf triangle that crosses the camera plane (two vertices behind the
+/// eye, one in front; it crosses the optical axis 5 cm in front of the camera) and one wholly
+/// behind the camera: the near-plane clip keeps exactly parry's pixels.
+#[test]
+fn pinhole_triangle_partly_behind_the_camera_matches_parry() {
+    let zc = 0.5f32;
+    let fruit = sphere_mesh(Vec3::new(0.0, 0.0, zc), 0.03);
+    // The +y camera sits at (0, 0.4, zc); camera depth = 0.4 − y.
+    let tri = |p: [Vec3; 3]| OrganMesh { vertices: p.to_vec(), faces: vec![[0, 1, 2]], parts: vec![1] };
+    let crossing = tri([Vec3::new(0.0, 0.5, zc - 0.05), Vec3::new(0.1, 0.5, zc - 0.05), Vec3::new(0.0, 0.2, zc + 0.05)]);
+    let behind = tri([Vec3::new(-0.05, 0.6, zc - 0.05), Vec3::new(0.05, 0.6, zc - 0.05), Vec3::new(0.0, 0.7, zc + 0.05)]);
+    let scene = synthetic_scene(vec![(OrganClass::Fruit, fruit), (OrganClass::Leaf, crossing), (OrganClass::Leaf, behind)]);
+    let params = LabelParams { candidate_radius: 1.0, ..LabelParams::raw(S) };
+    for v in RAY_VARIANTS {
+        assert_engines_agree(&scene, v, &params);
+    }
+    let p = label_raycast(&scene, LabelVariant::PerspJ0, &params).unwrap();
+    let fl = p.fruit(1).unwrap();
+    let (crossing, behind) = (leaf_row(&p, 1, 2).unwrap(), leaf_row(&p, 1, 3).unwrap());
+    // The crossing triangle covers the view on one side of its edge x = 0 (through the axis).
+    let c = crossing.potential[K_PLUS_Y];
+    assert!(c > 0.2 && c < 0.8, "{c}");
+    assert_eq!(behind.potential[K_PLUS_Y], 0.0);
+    assert_eq!(fl.union[K_PLUS_Y], c);
+    // Orthographic rays have no camera plane: both triangles lie in front of the fruit there.
+    let o = label_raycast(&scene, LabelVariant::OrthoJ0, &params).unwrap();
+    assert!(leaf_row(&o, 1, 3).unwrap().potential[K_PLUS_Y] > 0.0);
+}

@@ -1,0 +1,602 @@
+//! Triangle rasteriser with depth peeling: the default engine of the ray-cast label variants.
+//!
+//! For a pixel grid whose pixel-centre rays are given (the ray caster's orthographic grid or
+//! pinhole camera, [`super::raycast`]), it returns for every pixel the hits along its ray: the
+//! fruit's first hit and, for each other organ, its nearest hit in front of that — every organ,
+//! not only the nearest surface (depth peeling, one organ at a time).
+//!
+//! How it equals the ray caster (parry) exactly:
+//! * Coverage is found triangle by triangle: the triangle is projected (orthographic, or
+//!   pinhole with a perspective divide and a near-plane clip) and its pixel-unit bounding box,
+//!   grown by a rounding margin, gives the candidate pixel centres.
+//! * The inside/depth decision at a candidate pixel centre is parry's own ray–triangle test,
+//!   [`Tri::toi`], a copy of `parry3d::query::details::local_ray_intersection_with_triangle`
+//!   (same operations in the same order on the same `Ray`), so each (pixel, triangle) answer —
+//!   hit or miss, and the depth bit for bit — is parry's. That settles pixel centres exactly on
+//!   an edge: they are closed (`v ≥ 0`, `v + w ≤ d`), as in parry, so a centre on an edge two
+//!   triangles of one organ share hits that organ (counted once), and a centre on an organ's
+//!   outline hits it — or misses it where parry's rounding misses it.
+//! * The margin bounds parry's rounding (a few ulps of the coordinates, magnified by how
+//!   edge-on the triangle is seen, see [`Grid::coverage`]), so no pixel parry hits is left out.
+//! * Per pixel a triangle replaces the organ's depth when its time of impact is strictly
+//!   smaller (parry's best-first BVH keeps the same minimum), and organs keep only hits strictly
+//!   before the fruit's first hit, as the ray caster does.
+//!
+//! * What the triangle test alone cannot reproduce is parry's BVH pruning: a slab test on a box
+//!   the ray only grazes can come out empty by rounding — or NaN (0 · ∞) for a ray with an
+//!   exactly zero direction component in the plane of a box face, as axis-aligned views of
+//!   axis-aligned leaves produce — and parry then misses a triangle its own test would hit.
+//!   Box faces lie in the planes x, y, z = vertex coordinate, so a hit farther than rounding
+//!   from all of those planes is safe; the few hits within it are handed to parry itself
+//!   ([`Peeler::deferred`] counts them). With that the answers are parry's, pixel for pixel.
+
+use super::labels::PixelHit;
+use parry3d::math::Vec3;
+use parry3d::query::{Ray, RayCast};
+use parry3d::shape::TriMesh;
+
+/// Triangles per culling chunk (consecutive faces, which the generators lay out as strips).
+const CHUNK: usize = 32;
+/// Near plane of the pinhole rasteriser, metres of camera depth. Triangles crossing it are
+/// clipped; the part between the eye and this plane is checked against the view cone.
+pub const NEAR: f32 = 1e-3;
+/// Smallest rounding margin, pixels.
+const BASE_MARGIN: f32 = 1e-3;
+const EPS: f32 = f32::EPSILON;
+
+/// A triangle prepared for rasterising: vertices, parry's edge vectors and normal (the same
+/// values parry computes per cast), and bounds for the rounding margin.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Tri {
+    a: Vec3,
+    b: Vec3,
+    c: Vec3,
+    ab: Vec3,
+    ac: Vec3,
+    n: Vec3,
+    /// Longest of |ab|, |ac|, |bc|.
+    l: f32,
+    /// Largest vertex norm.
+    r: f32,
+}
+
+impl Tri {
+    pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Self {
+        let ab = b - a;
+        let ac = c - a;
+        let n = ab.cross(ac);
+        let l = ab.length().max(ac.length()).max((c - b).length());
+        let r = a.length().max(b.length()).max(c.length());
+        Self { a, b, c, ab, ac, n, l, r }
+    }
+
+    /// Time of impact of `ray` on the two-sided triangle: parry 0.31's
+    /// `local_ray_intersection_with_triangle`, operation for operation, without the normal and
+    /// barycentric outputs (which do not feed the decision or the time of impact).
+    #[inline]
+    pub fn toi(&self, ray: &Ray) -> Option<f32> {
+        let (a, ab, ac, n) = (self.a, self.ab, self.ac, self.n);
+        let d = n.dot(ray.dir);
+        if d == 0.0 {
+            return None;
+        }
+        let ap = ray.origin - a;
+        let t = ap.dot(n);
+        if (t < 0.0 && d < 0.0) || (t > 0.0 && d > 0.0) {
+            return None;
+        }
+        let d = d.abs();
+        let e = -ray.dir.cross(ap);
+        if t < 0.0 {
+            let v = -ac.dot(e);
+            if v < 0.0 || v > d {
+                return None;
+            }
+            let w = ab.dot(e);
+            if w < 0.0 || v + w > d {
+                return None;
+            }
+            let invd = 1.0 / d;
+            Some(-t * invd)
+        } else {
+            let v = ac.dot(e);
+            if v < 0.0 || v > d {
+                return None;
+            }
+            let w = -ab.dot(e);
+            if w < 0.0 || v + w > d {
+                return None;
+            }
+            let invd = 1.0 / d;
+            Some(t * invd)
+        }
+    }
+}
+
+/// Consecutive triangles with their bounding sphere.
+#[derive(Clone, Copy, Debug)]
+struct Chunk {
+    start: u32,
+    end: u32,
+    centre: Vec3,
+    radius: f32,
+}
+
+/// One organ's triangles in culling chunks.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct RasterMesh {
+    tris: Vec<Tri>,
+    chunks: Vec<Chunk>,
+    /// Sorted distinct vertex coordinates per axis: the planes every BVH box face lies in.
+    coords: [Vec<f32>; 3],
+}
+
+impl RasterMesh {
+    /// Triangles in face order (vertex order as given, as parry's `TriMesh` keeps it). Indices
+    /// must be valid (checked by the caller).
+    pub fn new(vertices: &[Vec3], faces: &[[u32; 3]]) -> Self {
+        let tris: Vec<Tri> = faces.iter().map(|f| Tri::new(vertices[f[0] as usize], vertices[f[1] as usize], vertices[f[2] as usize])).collect();
+        let chunks = (0..tris.len())
+            .step_by(CHUNK)
+            .map(|start| {
+                let end = (start + CHUNK).min(tris.len());
+                let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+                for t in &tris[start..end] {
+                    lo = lo.min(t.a).min(t.b).min(t.c);
+                    hi = hi.max(t.a).max(t.b).max(t.c);
+                }
+                let centre = (lo + hi) * 0.5;
+                let radius = tris[start..end].iter().map(|t| (t.a - centre).length().max((t.b - centre).length()).max((t.c - centre).length())).fold(0.0f32, f32::max);
+                // Grown by rounding so that the sphere holds every vertex.
+                Chunk { start: start as u32, end: end as u32, centre, radius: radius * (1.0 + 1e-5) + 1e-7 }
+            })
+            .collect();
+        let coords = std::array::from_fn(|i| {
+            let mut c: Vec<f32> = vertices.iter().map(|v| v[i]).collect();
+            c.sort_by(f32::total_cmp);
+            c.dedup();
+            c
+        });
+        Self { tris, chunks, coords }
+    }
+
+    /// Whether the hit at `t` along `ray` lies within rounding of a plane x, y or z = a vertex
+    /// coordinate of this mesh. Only there can parry's BVH (AABB slab tests, whose box faces
+    /// lie in those planes) prune the triangle the hit is on: a hit farther than the rounding
+    /// bound δ from every face is inside every box on its path by δ, so the rounded slab
+    /// interval cannot come out empty nor its entry pass the hit. That includes a ray with an
+    /// exactly zero direction component running in a face's plane, where parry's slab test
+    /// computes 0 · ∞ = NaN and drops the box.
+    fn near_box_face(&self, ray: &Ray, t: f32) -> bool {
+        let p = ray.origin + ray.dir * t;
+        let delta = 8.0 * EPS * (ray.origin.abs().max_element() + t.abs() + p.abs().max_element()) + 1e-12;
+        (0..3).any(|i| {
+            let c = &self.coords[i];
+            let j = c.partition_point(|x| *x < p[i] - delta);
+            j < c.len() && c[j] <= p[i] + delta
+        })
+    }
+}
+
+/// How world points map to pixel units of a grid, consistently (up to rounding) with its rays.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Proj {
+    /// Pixel coordinates `((p·u − off_u) / s, (p·v − off_v) / s)`; pixel `a`'s centre at `a + ½`.
+    Ortho { u: Vec3, v: Vec3, off_u: f32, off_v: f32, inv_s: f32 },
+    /// Camera coordinates `(x, y, z) = (r·u, r·v, −r·d)` with `r = p − eye`; pixel coordinates
+    /// `(x, y) / (z · pitch)`, pixel `a`'s centre at `a + ½`.
+    Persp { eye: Vec3, u: Vec3, v: Vec3, d: Vec3, pitch: f32 },
+}
+
+/// A pixel grid: `w × h` pixels from `(a0, b0)`, with one ray per pixel centre (row-major).
+pub(crate) struct Grid {
+    a0: i32,
+    b0: i32,
+    w: usize,
+    h: usize,
+    rays: Vec<Ray>,
+    proj: Proj,
+    /// Largest ray-origin norm (rounding bound).
+    r_origin: f32,
+    /// Largest |tangent| of pixel-centre rays in u and v (pinhole), for the near-plane test.
+    tan_u: f32,
+    tan_v: f32,
+}
+
+/// Inclusive pixel index ranges.
+type Rect = (i32, i32, i32, i32);
+
+impl Grid {
+    /// Pixels `a0..=a1 × b0..=b1` with `ray(a, b)` through each centre. `proj` must agree with
+    /// the rays up to rounding.
+    pub fn new(a: (i32, i32), b: (i32, i32), proj: Proj, ray: impl Fn(i32, i32) -> Ray) -> Self {
+        let w = (a.1 - a.0 + 1).max(0) as usize;
+        let h = (b.1 - b.0 + 1).max(0) as usize;
+        let mut rays = Vec::with_capacity(w * h);
+        let mut r_origin = 0.0f32;
+        for bb in b.0..=b.1 {
+            for aa in a.0..=a.1 {
+                let r = ray(aa, bb);
+                r_origin = r_origin.max(r.origin.length());
+                rays.push(r);
+            }
+        }
+        let (tan_u, tan_v) = match proj {
+            Proj::Persp { pitch, .. } => {
+                let t = |lo: i32, hi: i32| ((lo as f32 + 0.5).abs().max((hi as f32 + 0.5).abs()) + 1.0) * pitch;
+                (t(a.0, a.1), t(b.0, b.1))
+            }
+            Proj::Ortho { .. } => (0.0, 0.0),
+        };
+        Self { a0: a.0, b0: b.0, w, h, rays, proj, r_origin, tan_u, tan_v }
+    }
+
+    /// Number of pixels.
+    pub fn len(&self) -> usize {
+        self.rays.len()
+    }
+
+    /// Pixel indices `(a, b)` of row-major index `px`.
+    pub fn pixel(&self, px: usize) -> (i32, i32) {
+        (self.a0 + (px % self.w) as i32, self.b0 + (px / self.w) as i32)
+    }
+
+    fn full(&self) -> Rect {
+        (self.a0, self.a0 + self.w as i32 - 1, self.b0, self.b0 + self.h as i32 - 1)
+    }
+
+    /// Pixel rect of the centres in `[lo, hi]` (pixel units) grown by `m`, clipped to the grid.
+    fn rect(&self, lo: (f32, f32), hi: (f32, f32), m: f32) -> Option<Rect> {
+        if !(m.is_finite() && m < 1e6) {
+            return Some(self.full());
+        }
+        let (fa0, fa1) = (self.a0 as f32 - 1.0, (self.a0 + self.w as i32) as f32 + 1.0);
+        let (fb0, fb1) = (self.b0 as f32 - 1.0, (self.b0 + self.h as i32) as f32 + 1.0);
+        let a_lo = (lo.0 - 0.5 - m).max(fa0).ceil() as i32;
+        let a_hi = (hi.0 - 0.5 + m).min(fa1).floor() as i32;
+        let b_lo = (lo.1 - 0.5 - m).max(fb0).ceil() as i32;
+        let b_hi = (hi.1 - 0.5 + m).min(fb1).floor() as i32;
+        let (ga1, gb1) = (self.a0 + self.w as i32 - 1, self.b0 + self.h as i32 - 1);
+        let r = (a_lo.max(self.a0), a_hi.min(ga1), b_lo.max(self.b0), b_hi.min(gb1));
+        (r.0 <= r.1 && r.2 <= r.3).then_some(r)
+    }
+
+    /// Candidate pixels of `t`: every pixel whose centre ray parry's test could find hitting it.
+    ///
+    /// Margin: parry's `v`, `w`, `v + w` carry rounding of at most ~8 ε (|origin| + |vertex|) L
+    /// (L the longest edge), against the projected double area `d = |n · dir|`; that is a
+    /// barycentric slack β = 16 ε (|o| + |p|) L / d_min, which grows the accepted region by at
+    /// most 3 β L. Seen nearly edge-on, d_min → 0 and the margin takes the whole grid.
+    fn coverage(&self, t: &Tri) -> Option<Rect> {
+        let rr = self.r_origin + t.r;
+        match self.proj {
+            Proj::Ortho { u, v, off_u, off_v, inv_s } => {
+                let x = |p: Vec3| (p.dot(u) - off_u) * inv_s;
+                let y = |p: Vec3| (p.dot(v) - off_v) * inv_s;
+                let (xa, xb, xc, ya, yb, yc) = (x(t.a), x(t.b), x(t.c), y(t.a), y(t.b), y(t.c));
+                let d = u.cross(v);
+                let dmin = t.n.dot(d).abs() - 8.0 * EPS * t.l * t.l;
+                let beta = 16.0 * EPS * rr * t.l / dmin;
+                let m = if dmin > 0.0 { BASE_MARGIN + (8.0 * EPS * rr + 3.0 * beta * t.l) * inv_s } else { f32::INFINITY };
+                self.rect((xa.min(xb).min(xc), ya.min(yb).min(yc)), (xa.max(xb).max(xc), ya.max(yb).max(yc)), m)
+            }
+            Proj::Persp { eye, u, v, d, pitch } => {
+                let cam = |p: Vec3| {
+                    let r = p - eye;
+                    Vec3::new(r.dot(u), r.dot(v), -r.dot(d))
+                };
+                let q = [cam(t.a), cam(t.b), cam(t.c)];
+                let (zmin, zmax) = (q[0].z.min(q[1].z).min(q[2].z), q[0].z.max(q[1].z).max(q[2].z));
+                // Rays run forward (z grows along them): a triangle wholly behind the eye is never hit.
+                if zmax < -1e-6 {
+                    return None;
+                }
+                let dist = q[0].length().max(q[1].length()).max(q[2].length());
+                let dmin = t.n.dot(t.a - eye).abs() / dist - 8.0 * EPS * t.l * t.l;
+                let beta = 16.0 * EPS * rr * t.l / dmin;
+                let zn = zmin.max(NEAR);
+                let m = if dmin > 0.0 { BASE_MARGIN + (16.0 * EPS + (8.0 * EPS * rr + 3.0 * beta * t.l) / zn) / pitch } else { f32::INFINITY };
+                let mut lo = (f32::INFINITY, f32::INFINITY);
+                let mut hi = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+                let mut add = |p: Vec3| {
+                    let s = 1.0 / (p.z * pitch);
+                    let (x, y) = (p.x * s, p.y * s);
+                    lo = (lo.0.min(x), lo.1.min(y));
+                    hi = (hi.0.max(x), hi.1.max(y));
+                };
+                if zmin >= NEAR {
+                    q.iter().for_each(|p| add(*p));
+                } else {
+                    // Near-plane clip: the part in front of NEAR projects normally.
+                    let (front, nf) = clip(&q, NEAR, true);
+                    front[..nf].iter().for_each(|p| add(*p));
+                    // The sliver at z < NEAR is visible only inside the view cone there,
+                    // |x| ≤ tan_u z ≤ tan_u NEAR: if it reaches that box, test every pixel.
+                    let (back, nb) = clip(&q, NEAR, false);
+                    let (mut xl, mut xh, mut yl, mut yh) = (f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY);
+                    for p in &back[..nb] {
+                        (xl, xh, yl, yh) = (xl.min(p.x), xh.max(p.x), yl.min(p.y), yh.max(p.y));
+                    }
+                    let (bx, by) = (self.tan_u * NEAR + 1e-6, self.tan_v * NEAR + 1e-6);
+                    if nb > 0 && xl <= bx && xh >= -bx && yl <= by && yh >= -by {
+                        return Some(self.full());
+                    }
+                    if nf == 0 {
+                        return None;
+                    }
+                }
+                self.rect(lo, hi, m)
+            }
+        }
+    }
+}
+
+/// Sutherland–Hodgman clip of triangle `q` to `z ≥ zn` (`keep_front`) or `z ≤ zn`.
+fn clip(q: &[Vec3; 3], zn: f32, keep_front: bool) -> ([Vec3; 4], usize) {
+    let inside = |p: Vec3| if keep_front { p.z >= zn } else { p.z <= zn };
+    let mut out = [Vec3::ZERO; 4];
+    let mut n = 0;
+    for i in 0..3 {
+        let (p, r) = (q[i], q[(i + 1) % 3]);
+        if inside(p) {
+            out[n] = p;
+            n += 1;
+        }
+        if inside(p) != inside(r) {
+            let s = (zn - p.z) / (r.z - p.z);
+            let mut x = p + (r - p) * s;
+            x.z = zn;
+            out[n] = x;
+            n += 1;
+        }
+    }
+    (out, n)
+}
+
+/// Conservative chunk culling for one view (margins far above rounding).
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Cull {
+    /// Keep every chunk.
+    None,
+    /// Orthographic: keep chunks whose sphere meets the slab of pixel centres `[u0, u1] ×
+    /// [v0, v1]` and reaches beyond depth `min_depth` along `d`.
+    Ortho { u: Vec3, v: Vec3, d: Vec3, u0: f32, u1: f32, v0: f32, v1: f32, min_depth: f32 },
+    /// Pinhole: keep chunks whose sphere meets the cone of half-angle `half` around −d from
+    /// `eye` between camera depths 0 and `max_z`.
+    Persp { eye: Vec3, d: Vec3, half: f32, max_z: f32 },
+}
+
+impl Cull {
+    #[inline]
+    fn keep(&self, c: Vec3, r: f32) -> bool {
+        match *self {
+            Cull::None => true,
+            Cull::Ortho { u, v, d, u0, u1, v0, v1, min_depth } => {
+                let (cu, cv, cd) = (c.dot(u), c.dot(v), c.dot(d));
+                !(cd + r < min_depth || cu + r < u0 || cu - r > u1 || cv + r < v0 || cv - r > v1)
+            }
+            Cull::Persp { eye, d, half, max_z } => {
+                let rel = c - eye;
+                let z = -rel.dot(d);
+                if z + r < 0.0 || z - r > max_z {
+                    return false;
+                }
+                let dist = rel.length();
+                if dist <= r {
+                    return true;
+                }
+                let ang = (z / dist).clamp(-1.0, 1.0).acos();
+                ang <= half + (r / dist).asin()
+            }
+        }
+    }
+}
+
+/// The depth peeler of one grid: a per-pixel limit (the fruit's first hit), per-organ nearest
+/// hits in front of it, and the collected `(pixel, hit)` list.
+pub(crate) struct Peeler {
+    pub grid: Grid,
+    /// Per pixel: hits must be strictly nearer than this (`f32::MAX` before the fruit pass;
+    /// −∞ where the fruit is not hit, so nothing is kept there).
+    limit: Vec<f32>,
+    best: Vec<f32>,
+    touched: Vec<u32>,
+    hits: Vec<(u32, PixelHit)>,
+    scratch: Vec<PixelHit>,
+    /// Pixel answers handed to the reference (near a BVH box face), and all pixel answers.
+    pub deferred: usize,
+    pub answers: usize,
+}
+
+impl Peeler {
+    pub fn new(grid: Grid) -> Self {
+        let n = grid.len();
+        Self { grid, limit: vec![f32::MAX; n], best: vec![f32::MAX; n], touched: Vec::new(), hits: Vec::new(), scratch: Vec::new(), deferred: 0, answers: 0 }
+    }
+
+    /// Rasterises `mesh`'s kept chunks into `best` (initially `limit`): per pixel the smallest
+    /// time of impact strictly below the current one; records updated pixels in `touched`.
+    fn raster(&mut self, mesh: &RasterMesh, cull: &Cull) {
+        let w = self.grid.w;
+        for ch in &mesh.chunks {
+            if !cull.keep(ch.centre, ch.radius) {
+                continue;
+            }
+            for t in &mesh.tris[ch.start as usize..ch.end as usize] {
+                let Some((a_lo, a_hi, b_lo, b_hi)) = self.grid.coverage(t) else { continue };
+                for b in b_lo..=b_hi {
+                    let row = (b - self.grid.b0) as usize * w;
+                    for a in a_lo..=a_hi {
+                        let px = row + (a - self.grid.a0) as usize;
+                        let cur = self.best[px];
+                        // −∞: not a silhouette pixel; nothing can be nearer.
+                        if cur == f32::NEG_INFINITY {
+                            continue;
+                        }
+                        if let Some(toi) = t.toi(&self.grid.rays[px]) {
+                            if toi < cur {
+                                if cur == self.limit[px] {
+                                    self.touched.push(px as u32);
+                                }
+                                self.best[px] = toi;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The fruit's first hit per pixel becomes the limit; pixels it misses get −∞.
+    /// `reference`: the fruit's parry mesh, which answers the pixels whose hit lies within
+    /// rounding of a BVH box face ([`RasterMesh::near_box_face`]); `None`: the raster answer.
+    pub fn fruit_pass(&mut self, mesh: &RasterMesh, reference: Option<&TriMesh>) {
+        self.raster(mesh, &Cull::None);
+        if let Some(tm) = reference {
+            for &px in &self.touched {
+                let (px, ray) = (px as usize, &self.grid.rays[px as usize]);
+                if mesh.near_box_face(ray, self.best[px]) {
+                    self.best[px] = tm.cast_local_ray(ray, f32::MAX, false).unwrap_or(f32::MAX);
+                    self.deferred += 1;
+                }
+            }
+        }
+        self.answers += self.touched.len();
+        for (l, b) in self.limit.iter_mut().zip(self.best.iter_mut()) {
+            *l = if *b < f32::MAX { *b } else { f32::NEG_INFINITY };
+            *b = *l;
+        }
+        self.touched.clear();
+    }
+
+    /// Organ `organ`'s nearest hit strictly before the limit, per pixel, added to the hit list.
+    /// `sphere`: the ray caster's per-ray bounding-sphere test (centre, radius), applied to the
+    /// pixels hit so that the answers are the ray caster's to the bit.
+    /// `reference`: as for [`Self::fruit_pass`], the organ's parry mesh.
+    pub fn organ_pass(&mut self, organ: u32, mesh: &RasterMesh, cull: &Cull, sphere: Option<(Vec3, f32)>, reference: Option<&TriMesh>) {
+        self.raster(mesh, cull);
+        self.answers += self.touched.len();
+        for &px in &self.touched {
+            let px = px as usize;
+            let mut dist = self.best[px];
+            let limit = self.limit[px];
+            self.best[px] = limit;
+            let ray = &self.grid.rays[px];
+            if let Some((c, r)) = sphere {
+                let w = c - ray.origin;
+                let tp = w.dot(ray.dir);
+                if tp + r < 0.0 || tp - r > limit || w.length_squared() - tp * tp > r * r {
+                    continue;
+                }
+            }
+            if let Some(tm) = reference {
+                if mesh.near_box_face(ray, dist) {
+                    self.deferred += 1;
+                    match tm.cast_local_ray(ray, limit, false) {
+                        Some(t) if t < limit => dist = t,
+                        _ => continue,
+                    }
+                }
+            }
+            self.hits.push((px as u32, PixelHit { dist, organ }));
+        }
+        self.touched.clear();
+    }
+
+    /// Calls `f((a, b), hits)` for every pixel the fruit hits (every pixel without a fruit
+    /// pass), row-major, with that pixel's organ hits in organ order.
+    pub fn for_each_pixel(&mut self, mut f: impl FnMut((i32, i32), &mut Vec<PixelHit>)) {
+        self.hits.sort_by_key(|h| h.0);
+        let mut j = 0;
+        for px in 0..self.grid.len() {
+            if self.limit[px] == f32::NEG_INFINITY {
+                continue;
+            }
+            self.scratch.clear();
+            while j < self.hits.len() && self.hits[j].0 as usize == px {
+                self.scratch.push(self.hits[j].1);
+                j += 1;
+            }
+            f(self.grid.pixel(px), &mut self.scratch);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d::query::details::local_ray_intersection_with_triangle;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The copied test equals parry's on random rays, including rays through vertices and
+    /// along edges (centres exactly on edges).
+    #[test]
+    fn toi_is_parrys_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut hits = 0;
+        for i in 0..200_000 {
+            let p = |rng: &mut ChaCha8Rng| Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let (a, b, c) = (p(&mut rng), p(&mut rng), p(&mut rng));
+            let o = p(&mut rng) * 3.0;
+            let target = match i % 4 {
+                0 => a,
+                1 => a + (b - a) * 0.5,
+                _ => a + (b - a) * rng.random_range(0.0..1.0f32) + (c - a) * rng.random_range(0.0..0.5f32),
+            };
+            let ray = Ray::new(o, if i % 8 == 0 { target - o } else { (target - o).normalize() });
+            let want = local_ray_intersection_with_triangle(a, b, c, &ray).map(|r| r.0.time_of_impact);
+            let got = Tri::new(a, b, c).toi(&ray);
+            assert_eq!(want.map(f32::to_bits), got.map(f32::to_bits), "case {i}");
+            hits += got.is_some() as usize;
+        }
+        assert!(hits > 100_000, "{hits}");
+    }
+
+    /// A square of two triangles in the plane y = 0 with corners on pixel centres, seen along
+    /// −y: the raster rule is closed (all 9 × 9 centres, the diagonal's once per pixel); with
+    /// parry as the reference for hits near box faces, every pixel equals parry's own cast.
+    #[test]
+    fn closed_edges_alone_and_parry_with_reference() {
+        let s = 0.004f32;
+        let c = |a: i32| (a as f32 + 0.5) * s;
+        let vs = vec![Vec3::new(c(0), 0.0, c(0)), Vec3::new(c(8), 0.0, c(0)), Vec3::new(c(8), 0.0, c(8)), Vec3::new(c(0), 0.0, c(8))];
+        let fs = vec![[0, 1, 2], [0, 2, 3]];
+        let rm = RasterMesh::new(&vs, &fs);
+        let tm = TriMesh::new(vs.clone(), fs.clone()).unwrap();
+        let ray = |a: i32, b: i32| Ray::new(Vec3::new(c(a), 1.0, c(b)), -Vec3::Y);
+        let proj = Proj::Ortho { u: Vec3::X, v: Vec3::Z, off_u: 0.0, off_v: 0.0, inv_s: 1.0 / s };
+        for reference in [None, Some(&tm)] {
+            let mut p = Peeler::new(Grid::new((-2, 10), (-2, 10), proj, ray));
+            p.organ_pass(0, &rm, &Cull::None, None, reference);
+            let mut hit = Vec::new();
+            p.for_each_pixel(|(a, b), h| {
+                assert!(h.len() <= 1);
+                if let Some(h) = h.first() {
+                    assert_eq!(h.dist, 1.0);
+                    hit.push((a, b));
+                }
+            });
+            let parry: Vec<(i32, i32)> = (-2..=10).flat_map(|b| (-2..=10).map(move |a| (a, b))).filter(|&(a, b)| tm.cast_local_ray(&ray(a, b), f32::MAX, false).is_some()).collect();
+            match reference {
+                None => assert_eq!(hit, (0..=8).flat_map(|b| (0..=8).map(move |a| (a, b))).collect::<Vec<_>>()),
+                Some(_) => {
+                    assert_eq!(hit, parry);
+                    assert!(p.deferred > 0 && parry.len() < 81, "{} {}", p.deferred, parry.len());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn clip_keeps_the_right_side() {
+        let q = [Vec3::new(0.0, 0.0, -1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 1.0, 1.0)];
+        let (f, nf) = clip(&q, 0.5, true);
+        assert_eq!(nf, 4);
+        assert!(f[..nf].iter().all(|p| p.z >= 0.5));
+        let (b, nb) = clip(&q, 0.5, false);
+        assert_eq!(nb, 3);
+        assert!(b[..nb].iter().all(|p| p.z <= 0.5));
+        assert_eq!(clip(&q, 2.0, true).1, 0);
+    }
+}
