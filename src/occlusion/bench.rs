@@ -7,9 +7,15 @@
 //!   generation time of the same scenes (DESIGN budget: labelling adds at most 50 %).
 //! * ray caster: the case, 1 M orthographic rays against 100 leaf blades of 1,024
 //!   triangles each, (a) nearest hit in one parry BVH over all 102,400 triangles and (b) the
-//!   labeller's query, a first hit per blade whose bounding sphere the ray meets (per-blade BVHs).
+//!   labeller's query, a first hit per blade whose bounding sphere the ray meets (per-blade BVHs),
+//!   and (c) the same per-blade first hits from the rasteriser ([`super::raster`]), counting a
+//!   "ray" as one pixel-centre answer (every pixel of the grid gets its depth-peeled hit list).
+//! * ray-cast labels: `ortho_j0` and `persp_j0` on the same generated scenes with each engine
+//!   (rasteriser, parry), as fruit-directions per second (mesh preparation timed apart).
 
-use super::labels::LabelParams;
+use super::labels::{LabelParams, LabelVariant};
+use super::raster::{Cull, Grid, Peeler, Proj, RasterMesh};
+use super::raycast::{label_raycast_meshes_with, Engine, MeshScene};
 use super::zbuffer::{label_zbuffer_voxels, VoxelScene};
 use crate::cloud::{sample_scene, CloudConfig};
 use crate::plant::mesh::grid_surface;
@@ -72,6 +78,18 @@ pub struct BenchReport {
     pub rays_per_s_merged_bvh: f64,
     /// Rays per second with a first hit per blade (the labeller's query; one thread).
     pub rays_per_s_per_blade: f64,
+    /// Pixel-centre answers per second of the rasteriser, first hit per blade (one thread).
+    pub rays_per_s_raster: f64,
+    /// Of the rasteriser's blade hits, the fraction handed to parry (near a BVH box face).
+    pub raster_deferred_fraction: f64,
+    /// Mesh preparation for the ray-cast labels ([`MeshScene::new`]), ms per scene.
+    pub mesh_prepare_ms_per_scene: f64,
+    /// Fruit-directions per second (one thread): `ortho_j0` rasteriser, `ortho_j0` parry,
+    /// `persp_j0` rasteriser, `persp_j0` parry.
+    pub ortho_j0_raster_fd_per_s: f64,
+    pub ortho_j0_parry_fd_per_s: f64,
+    pub persp_j0_raster_fd_per_s: f64,
+    pub persp_j0_parry_fd_per_s: f64,
 }
 
 impl fmt::Display for BenchReport {
@@ -82,7 +100,11 @@ impl fmt::Display for BenchReport {
         writeln!(f, "  zbuf throughput  {:8.0} fruit-directions/s", self.zbuf_fruit_directions_per_s)?;
         writeln!(f, "ray caster ({} orthographic rays, {} triangles, {} hits; 1 thread)", self.rays, self.triangles, self.ray_hits)?;
         writeln!(f, "  merged BVH, nearest hit   {:8.2} M rays/s", self.rays_per_s_merged_bvh / 1e6)?;
-        write!(f, "  per-blade first hits      {:8.2} M rays/s", self.rays_per_s_per_blade / 1e6)
+        writeln!(f, "  per-blade first hits      {:8.2} M rays/s", self.rays_per_s_per_blade / 1e6)?;
+        writeln!(f, "  rasteriser, per-blade     {:8.2} M rays/s  ({:.1}x parry per-blade; {:.3} % of hits deferred to parry)", self.rays_per_s_raster / 1e6, self.rays_per_s_raster / self.rays_per_s_per_blade.max(1e-12), 100.0 * self.raster_deferred_fraction)?;
+        writeln!(f, "ray-cast labels ({} scenes; mesh prep {:.2} ms/scene; 1 thread)", self.scenes, self.mesh_prepare_ms_per_scene)?;
+        writeln!(f, "  ortho_j0  raster {:8.0}  parry {:8.0} fruit-directions/s  ({:.1}x)", self.ortho_j0_raster_fd_per_s, self.ortho_j0_parry_fd_per_s, self.ortho_j0_raster_fd_per_s / self.ortho_j0_parry_fd_per_s.max(1e-12))?;
+        write!(f, "  persp_j0  raster {:8.0}  parry {:8.0} fruit-directions/s  ({:.1}x)", self.persp_j0_raster_fd_per_s, self.persp_j0_parry_fd_per_s, self.persp_j0_raster_fd_per_s / self.persp_j0_parry_fd_per_s.max(1e-12))
     }
 }
 
@@ -123,6 +145,7 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
     let s = ccfg.voxel_size as f32;
     let params = LabelParams::new(s);
     let mut t_gen_only = 0.0;
+    let (mut t_mesh, mut t_rc) = (0.0, [0.0f64; 4]);
     let (mut t_gen, mut t_lab, mut t_prep, mut fruits, mut voxels) = (0.0, 0.0, 0.0, 0usize, 0usize);
     for seed in 1..=opts.scenes as u64 {
         let (scene, tg0) = time(|| generate_scene(&cfg, seed));
@@ -137,6 +160,17 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
         t_lab += tl + tp;
         t_prep += tp;
         fruits += scene.organs_of(OrganClass::Fruit).count();
+        let (ms, tm) = time(|| MeshScene::new(&scene));
+        let ms = ms?;
+        t_mesh += tm;
+        let runs = [(LabelVariant::OrthoJ0, Engine::Raster), (LabelVariant::OrthoJ0, Engine::Parry), (LabelVariant::PerspJ0, Engine::Raster), (LabelVariant::PerspJ0, Engine::Parry)];
+        let mut out = Vec::new();
+        for (j, (v, e)) in runs.into_iter().enumerate() {
+            let (l, t) = time(|| label_raycast_meshes_with(&scene, &ms, v, &params, e));
+            t_rc[j] += t;
+            out.push(l?);
+        }
+        anyhow::ensure!(out[0] == out[1] && out[2] == out[3], "scene {seed}: rasteriser and parry labels differ");
         voxels += cloud.len();
     }
     let n = opts.scenes.max(1) as f64;
@@ -182,6 +216,21 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
         n
     });
     anyhow::ensure!(hits == hits2, "merged and per-blade casts disagree: {hits} vs {hits2} hits");
+    let raster: Vec<RasterMesh> = blades.iter().map(|(v, f)| RasterMesh::new(v, f)).collect();
+    let ((hits3, deferred, answers), t_raster) = time(|| {
+        let inv_s = side as f32 / 0.7;
+        let proj = Proj::Ortho { u: Vec3::X, v: Vec3::Y, off_u: -0.1, off_v: -0.1, inv_s };
+        let grid = Grid::new((0, side as i32 - 1), (0, side as i32 - 1), proj, |a, b| ray(a as usize + b as usize * side));
+        let mut peel = Peeler::new(grid);
+        for (i, (rm, (m, c, rad))) in raster.iter().zip(&per).enumerate() {
+            peel.organ_pass(i as u32, rm, &Cull::None, Some((*c, *rad)), Some(m));
+        }
+        let mut n = 0usize;
+        peel.for_each_pixel(|_, h| n += !h.is_empty() as usize);
+        (n, peel.deferred, peel.answers)
+    });
+    anyhow::ensure!(hits == hits3, "rasteriser and parry disagree: {hits3} vs {hits} hits");
+    let fd = (fruits * super::K) as f64;
     Ok(BenchReport {
         scenes: opts.scenes,
         fruits_per_scene: fruits as f64 / n,
@@ -197,6 +246,13 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
         ray_hits: hits,
         rays_per_s_merged_bvh: rays as f64 / t_merged.max(1e-12),
         rays_per_s_per_blade: rays as f64 / t_per.max(1e-12),
+        rays_per_s_raster: rays as f64 / t_raster.max(1e-12),
+        raster_deferred_fraction: deferred as f64 / answers.max(1) as f64,
+        mesh_prepare_ms_per_scene: 1e3 * t_mesh / n,
+        ortho_j0_raster_fd_per_s: fd / t_rc[0].max(1e-12),
+        ortho_j0_parry_fd_per_s: fd / t_rc[1].max(1e-12),
+        persp_j0_raster_fd_per_s: fd / t_rc[2].max(1e-12),
+        persp_j0_parry_fd_per_s: fd / t_rc[3].max(1e-12),
     })
 }
 
@@ -209,6 +265,7 @@ mod tests {
         let r = run(&BenchOptions { scenes: 1, rays: 2500, blades: 10 }).unwrap();
         assert_eq!((r.rays, r.triangles), (2500, 10 * 1024));
         assert!(r.ray_hits > 0 && r.zbuf_fruit_directions_per_s > 0.0);
+        assert!(r.rays_per_s_raster > 0.0 && r.ortho_j0_raster_fd_per_s > 0.0 && r.persp_j0_parry_fd_per_s > 0.0);
         assert!(!r.to_string().is_empty());
     }
 }

@@ -26,9 +26,9 @@
 //!   the ray only grazes can come out empty by rounding — or NaN (0 · ∞) for a ray with an
 //!   exactly zero direction component in the plane of a box face, as axis-aligned views of
 //!   axis-aligned leaves produce — and parry then misses a triangle its own test would hit.
-//!   Box faces lie in the planes x, y, z = vertex coordinate, so a hit farther than rounding
-//!   from all of those planes is safe; the few hits within it are handed to parry itself
-//!   ([`Peeler::deferred`] counts them). With that the answers are parry's, pixel for pixel.
+//!   Every box on a triangle's path holds the triangle's own box, so a hit farther than
+//!   rounding from that box's faces is safe ([`Tri::near_box_face`]); the few hits within it
+//!   are handed to parry itself ([`Peeler::deferred`] counts them). With that the answers are parry's, pixel for pixel.
 
 use super::labels::PixelHit;
 use parry3d::math::Vec3;
@@ -127,8 +127,6 @@ struct Chunk {
 pub(crate) struct RasterMesh {
     tris: Vec<Tri>,
     chunks: Vec<Chunk>,
-    /// Sorted distinct vertex coordinates per axis: the planes every BVH box face lies in.
-    coords: [Vec<f32>; 3],
 }
 
 impl RasterMesh {
@@ -151,29 +149,27 @@ impl RasterMesh {
                 Chunk { start: start as u32, end: end as u32, centre, radius: radius * (1.0 + 1e-5) + 1e-7 }
             })
             .collect();
-        let coords = std::array::from_fn(|i| {
-            let mut c: Vec<f32> = vertices.iter().map(|v| v[i]).collect();
-            c.sort_by(f32::total_cmp);
-            c.dedup();
-            c
-        });
-        Self { tris, chunks, coords }
+        Self { tris, chunks }
     }
 
-    /// Whether the hit at `t` along `ray` lies within rounding of a plane x, y or z = a vertex
-    /// coordinate of this mesh. Only there can parry's BVH (AABB slab tests, whose box faces
-    /// lie in those planes) prune the triangle the hit is on: a hit farther than the rounding
-    /// bound δ from every face is inside every box on its path by δ, so the rounded slab
-    /// interval cannot come out empty nor its entry pass the hit. That includes a ray with an
-    /// exactly zero direction component running in a face's plane, where parry's slab test
-    /// computes 0 · ∞ = NaN and drops the box.
+}
+
+impl Tri {
+    /// Whether the hit at `t` along `ray` lies within rounding of a face of this triangle's
+    /// bounding box. Only there can parry's BVH (AABB slab tests) prune the triangle: every box
+    /// on the triangle's path holds its box, so a hit farther than the rounding bound δ from the
+    /// triangle's box faces is inside all of them by δ, and the rounded slab interval can
+    /// neither come out empty nor start after the hit. Along an axis where the ray's direction
+    /// is exactly zero no rounding enters, but parry's slab test computes 0 · ∞ = NaN when the
+    /// ray runs in a face's plane and drops the box: there the test is exact equality.
+    #[inline]
     fn near_box_face(&self, ray: &Ray, t: f32) -> bool {
         let p = ray.origin + ray.dir * t;
-        let delta = 8.0 * EPS * (ray.origin.abs().max_element() + t.abs() + p.abs().max_element()) + 1e-12;
+        let lo = self.a.min(self.b).min(self.c);
+        let hi = self.a.max(self.b).max(self.c);
         (0..3).any(|i| {
-            let c = &self.coords[i];
-            let j = c.partition_point(|x| *x < p[i] - delta);
-            j < c.len() && c[j] <= p[i] + delta
+            let delta = if ray.dir[i] == 0.0 { 0.0 } else { 8.0 * EPS * (ray.origin[i].abs() + p[i].abs() + t * ray.dir[i].abs() + t * EPS) };
+            (p[i] - lo[i]).abs() <= delta || (p[i] - hi[i]).abs() <= delta
         })
     }
 }
@@ -400,6 +396,8 @@ pub(crate) struct Peeler {
     /// −∞ where the fruit is not hit, so nothing is kept there).
     limit: Vec<f32>,
     best: Vec<f32>,
+    /// The triangle (index in the current mesh) that gave `best`.
+    best_tri: Vec<u32>,
     touched: Vec<u32>,
     hits: Vec<(u32, PixelHit)>,
     scratch: Vec<PixelHit>,
@@ -411,7 +409,7 @@ pub(crate) struct Peeler {
 impl Peeler {
     pub fn new(grid: Grid) -> Self {
         let n = grid.len();
-        Self { grid, limit: vec![f32::MAX; n], best: vec![f32::MAX; n], touched: Vec::new(), hits: Vec::new(), scratch: Vec::new(), deferred: 0, answers: 0 }
+        Self { grid, limit: vec![f32::MAX; n], best: vec![f32::MAX; n], best_tri: vec![0; n], touched: Vec::new(), hits: Vec::new(), scratch: Vec::new(), deferred: 0, answers: 0 }
     }
 
     /// Rasterises `mesh`'s kept chunks into `best` (initially `limit`): per pixel the smallest
@@ -422,7 +420,8 @@ impl Peeler {
             if !cull.keep(ch.centre, ch.radius) {
                 continue;
             }
-            for t in &mesh.tris[ch.start as usize..ch.end as usize] {
+            for (ti, t) in mesh.tris[ch.start as usize..ch.end as usize].iter().enumerate() {
+                let ti = ch.start + ti as u32;
                 let Some((a_lo, a_hi, b_lo, b_hi)) = self.grid.coverage(t) else { continue };
                 for b in b_lo..=b_hi {
                     let row = (b - self.grid.b0) as usize * w;
@@ -439,6 +438,7 @@ impl Peeler {
                                     self.touched.push(px as u32);
                                 }
                                 self.best[px] = toi;
+                                self.best_tri[px] = ti;
                             }
                         }
                     }
@@ -449,13 +449,13 @@ impl Peeler {
 
     /// The fruit's first hit per pixel becomes the limit; pixels it misses get −∞.
     /// `reference`: the fruit's parry mesh, which answers the pixels whose hit lies within
-    /// rounding of a BVH box face ([`RasterMesh::near_box_face`]); `None`: the raster answer.
+    /// rounding of a BVH box face ([`Tri::near_box_face`]); `None`: the raster answer.
     pub fn fruit_pass(&mut self, mesh: &RasterMesh, reference: Option<&TriMesh>) {
         self.raster(mesh, &Cull::None);
         if let Some(tm) = reference {
             for &px in &self.touched {
                 let (px, ray) = (px as usize, &self.grid.rays[px as usize]);
-                if mesh.near_box_face(ray, self.best[px]) {
+                if mesh.tris[self.best_tri[px] as usize].near_box_face(ray, self.best[px]) {
                     self.best[px] = tm.cast_local_ray(ray, f32::MAX, false).unwrap_or(f32::MAX);
                     self.deferred += 1;
                 }
@@ -490,7 +490,7 @@ impl Peeler {
                 }
             }
             if let Some(tm) = reference {
-                if mesh.near_box_face(ray, dist) {
+                if mesh.tris[self.best_tri[px] as usize].near_box_face(ray, dist) {
                     self.deferred += 1;
                     match tm.cast_local_ray(ray, limit, false) {
                         Some(t) if t < limit => dist = t,
@@ -506,17 +506,27 @@ impl Peeler {
     /// Calls `f((a, b), hits)` for every pixel the fruit hits (every pixel without a fruit
     /// pass), row-major, with that pixel's organ hits in organ order.
     pub fn for_each_pixel(&mut self, mut f: impl FnMut((i32, i32), &mut Vec<PixelHit>)) {
-        self.hits.sort_by_key(|h| h.0);
-        let mut j = 0;
-        for px in 0..self.grid.len() {
+        // Counting sort of the hits by pixel (stable: organ order within a pixel).
+        let n = self.grid.len();
+        let mut start = vec![0u32; n + 1];
+        for h in &self.hits {
+            start[h.0 as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut sorted = vec![PixelHit { dist: 0.0, organ: 0 }; self.hits.len()];
+        let mut next = start.clone();
+        for (px, h) in &self.hits {
+            sorted[next[*px as usize] as usize] = *h;
+            next[*px as usize] += 1;
+        }
+        for px in 0..n {
             if self.limit[px] == f32::NEG_INFINITY {
                 continue;
             }
             self.scratch.clear();
-            while j < self.hits.len() && self.hits[j].0 as usize == px {
-                self.scratch.push(self.hits[j].1);
-                j += 1;
-            }
+            self.scratch.extend_from_slice(&sorted[start[px] as usize..start[px + 1] as usize]);
             f(self.grid.pixel(px), &mut self.scratch);
         }
     }

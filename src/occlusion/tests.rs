@@ -412,7 +412,11 @@ fn report_agreement() {
 #[test]
 #[ignore]
 fn report_bench() {
-    let r = super::bench::run(&super::bench::BenchOptions::default()).unwrap();
+    let mut o = super::bench::BenchOptions::default();
+    if let Some(n) = std::env::var("BENCH_SCENES").ok().and_then(|v| v.parse().ok()) {
+        o.scenes = n;
+    }
+    let r = super::bench::run(&o).unwrap();
     eprintln!("{r}");
 }
 
