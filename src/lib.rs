@@ -13,4 +13,5 @@ pub mod occlusion;
 pub mod plant;
 pub mod rank;
 pub mod report;
+pub mod sim;
 pub mod util;

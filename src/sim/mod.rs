@@ -1,0 +1,17 @@
+//! Stage 7: the push benchmark. A generated row becomes a Rapier world with compliant leaves
+//! and a URDF robot finger; the finger pushes the leaves a ranker put first for a fruit and
+//! direction, and the fruit's view is re-rendered with the labels' z-buffer to measure how much
+//! more of it the robot sees.
+//!
+//! One file per concept:
+//! * [`physics`]: scene → physics (bodies, joints, collision groups, settling);
+//! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
+//! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
+//! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
+//! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
+//! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
+//! * [`cli`]: `sgdor push` and `sgdor bench push`.
+
+pub mod leaf;
+pub mod physics;
+pub mod robot;
