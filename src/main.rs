@@ -101,6 +101,8 @@ enum Command {
         #[arg(long)]
         per_query: Option<PathBuf>,
     },
+    /// Push benchmark: push each ranker's top leaves in Rapier and measure the visibility gain.
+    Push(sgdor::sim::cli::PushArgs),
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]
@@ -117,6 +119,8 @@ enum Command {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Push trials: trials/s of the push benchmark on generated scenes.
+    Push(sgdor::sim::cli::BenchPushArgs),
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
         /// Scenes to generate.
@@ -220,6 +224,8 @@ fn run(cli: Cli) -> Result<()> {
             let r = sgdor::occlusion::bench::run(&sgdor::occlusion::bench::BenchOptions { scenes, rays, blades })?;
             println!("{r}");
         }
+        Command::Push(args) => sgdor::sim::cli::push_command(&args)?,
+        Command::Bench { what: BenchCommand::Push(args) } => println!("{}", sgdor::sim::cli::bench_push(&args)?),
         Command::DefaultConfig => {
             print!("{}", toml::to_string(&GeneratorConfig::default())?);
         }

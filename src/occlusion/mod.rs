@@ -20,7 +20,7 @@ mod tests;
 pub use frame::{direction_local, direction_world, frame_from_axis, fruit_frame, FruitFrame, K};
 pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
 pub use raycast::{label_raycast, label_raycast_meshes, MeshScene};
-pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, DirectionView, SplatAt, VoxelScene};
+pub use zbuffer::{label_zbuffer, label_zbuffer_voxels, zbuffer_view, zbuffer_view_along, DirectionView, SplatAt, VoxelScene};
 
 use crate::cloud::PointCloud;
 use crate::plant::Scene;

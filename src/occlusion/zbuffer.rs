@@ -408,3 +408,19 @@ pub fn zbuffer_view(scene: &Scene, cloud: &PointCloud, params: &LabelParams, fru
     label_direction(&vs, &setup, f, f.frame.direction(k), &mut Scratch::default(), Some(&mut view));
     Ok(view)
 }
+
+/// The per-pixel occluders of fruit `fruit` seen along an explicit unit direction `d` (toward
+/// the viewer) in a prepared [`VoxelScene`]: the push benchmark re-renders a fixed camera after
+/// the scene moved, so it cannot take d from the (moved) fruit's frame as [`zbuffer_view`] does.
+pub fn zbuffer_view_along(scene: &Scene, vs: &VoxelScene, params: &LabelParams, fruit: u32, d: Vec3) -> Result<DirectionView> {
+    if !(d.is_finite() && (d.length() - 1.0).abs() < 1e-3) {
+        bail!("view direction {d:?} is not a unit vector");
+    }
+    let setup = LabelSetup::new(scene, params)?;
+    let Some(f) = setup.fruits.iter().find(|f| f.id == fruit) else {
+        bail!("organ {fruit} is not a fruit of this scene");
+    };
+    let mut view = DirectionView { d: [0.0; 3], origin_px: [0, 0], width: 0, height: 0, pixels: Vec::new() };
+    label_direction(vs, &setup, f, d, &mut Scratch::default(), Some(&mut view));
+    Ok(view)
+}

@@ -15,3 +15,12 @@
 pub mod leaf;
 pub mod physics;
 pub mod robot;
+pub mod measure;
+pub mod push;
+pub mod trials;
+pub mod cli;
+
+pub use physics::{PhysicsOptions, SettleReport, SimScene};
+pub use push::{PushParams, PushPlan};
+pub use robot::Robot;
+pub use trials::{run_push, PushOptions, PushOutput};

@@ -489,6 +489,19 @@ impl SimScene {
         }
         self.reset_to_rest();
         steps += self.run(opts.final_time);
+        // Put the settled scene to sleep: a trial then only simulates what the robot disturbs
+        // (contacts and joints wake bodies). Residual motion after the final settle is below the
+        // displacement the report measures.
+        for p in &self.parts {
+            if let Some(b) = self.world.bodies.get_mut(p.body) {
+                if b.is_dynamic() {
+                    b.sleep();
+                }
+            }
+        }
+        let mut pipeline = PhysicsPipeline::new();
+        self.world.step(&mut pipeline, &self.filter);
+        steps += 1;
         self.settled_relative = (0..self.joints.len()).map(|j| self.relative_rotation(&self.world, j)).collect();
         // Displacement between labelled and settled geometry.
         let (mut sum, mut leaf_sum, mut max, mut count, mut leaf_count) = (0.0f64, 0.0f64, 0.0f64, 0usize, 0usize);

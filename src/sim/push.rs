@@ -1,0 +1,333 @@
+//! The push primitive: for fruit i, direction k and leaf j, move the robot's tool centre point
+//! (TCP) by kinematic position control along a straight-line path, and watch for blow-ups.
+//!
+//! **Plan** (all in the settled scene, in the view plane of d_k):
+//! 1. *Target point* P: the centroid of the silhouette pixels leaf j covers (the part of the leaf
+//!    that covers the most of the fruit), snapped to the leaf's nearest voxel point.
+//! 2. *Sweep direction* s: in the view plane, from the fruit's centre through P ("away from the
+//!    fruit's centre"; if P is within 2 mm of the centre, from the centre toward the leaf's
+//!    centroid, else the view basis u).
+//! 3. *Edge start* E: walking from P against s, the last point still on leaf j's footprint (its
+//!    projected voxels); the finger starts `contact_radius + clearance` beyond E, beside the leaf
+//!    on the fruit-centre side. A rigid-segment leaf can only be moved sideways by its edge:
+//!    pressing its face pushes it back onto the fruit.
+//! 4. *Depth*: for a finger pointing along −d_k (kinematic mount), the TCP goes to just behind
+//!    the part of leaf j in front of the fruit (deepest such leaf point − r/2, but at least
+//!    r + 2 mm in front of the fruit's nearest point), so the finger's side spans the leaf; for a
+//!    finger at another angle (gantry), to P's depth.
+//!
+//! **Motion**: start `standoff` in front (along +d_k) of the edge start, approach along −d_k
+//! at `approach_speed`, sweep along s to `push_distance` beyond P at `speed`, hold for `hold`
+//! seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
+//! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
+
+use super::measure::{Render, Renderer};
+use super::physics::{SimScene, World, DT};
+use super::robot::{Mount, Robot};
+use parry3d::math::{Pose, Rotation, Vec3};
+use rapier3d::prelude::*;
+
+/// Blow-up bound on any body's linear speed, m/s (the finger moves at ≤ 0.25 m/s).
+pub const MAX_LINEAR_SPEED: f32 = 10.0;
+/// Blow-up bound on any body's angular speed, rad/s.
+pub const MAX_ANGULAR_SPEED: f32 = 300.0;
+
+/// Push settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PushParams {
+    /// Sweep length beyond the target point, metres (default 6 cm).
+    pub push_distance: f32,
+    /// Sweep speed, m/s.
+    pub speed: f32,
+    /// Approach speed along −d_k, m/s.
+    pub approach_speed: f32,
+    /// Start distance in front of the edge start along +d_k, metres.
+    pub standoff: f32,
+    /// Hold time before measuring, seconds.
+    pub hold: f32,
+    /// Gap between the finger and the leaf edge at the start, metres.
+    pub clearance: f32,
+}
+
+impl Default for PushParams {
+    fn default() -> Self {
+        Self { push_distance: 0.06, speed: 0.15, approach_speed: 0.25, standoff: 0.05, hold: 0.25, clearance: 0.004 }
+    }
+}
+
+impl PushParams {
+    /// Checks every field.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        for (name, v) in [("push distance", self.push_distance), ("speed", self.speed), ("approach speed", self.approach_speed)] {
+            if !(v.is_finite() && v > 0.0) {
+                anyhow::bail!("{name} {v} must be positive");
+            }
+        }
+        for (name, v) in [("standoff", self.standoff), ("hold", self.hold), ("clearance", self.clearance)] {
+            if !(v.is_finite() && v >= 0.0) {
+                anyhow::bail!("{name} {v} must be non-negative");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A planned push.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PushPlan {
+    /// Target point P on the leaf, world.
+    pub target: Vec3,
+    /// TCP waypoints: start, end of approach, end of sweep.
+    pub waypoints: [Vec3; 3],
+    /// Tip-link rotation during the push.
+    pub rotation: Rotation,
+    /// Sweep direction (unit, view plane).
+    pub sweep: Vec3,
+    /// View direction d_k.
+    pub d: Vec3,
+}
+
+/// What happened during a push.
+#[derive(Clone)]
+pub struct PushRun {
+    /// The world at the end of the hold (or at the blow-up).
+    pub world: World,
+    /// `Some(reason)` if the trial stopped on a blow-up or an unreachable target.
+    pub failure: Option<String>,
+    /// Largest contact impulse between the robot and anything in one step, N·s.
+    pub max_impulse: f32,
+    /// Largest joint rotation of the pushed leaf away from its settled pose, degrees.
+    pub max_joint_deg: f32,
+    /// Whether the robot touched the pushed leaf.
+    pub touched: bool,
+    /// Steps simulated.
+    pub steps: usize,
+    /// Robot tip-link pose at the end.
+    pub robot_pose: Pose,
+}
+
+/// Plans a push of `leaf` for `fruit` seen along `d`, from the settled render `before`;
+/// `None` if the leaf covers no silhouette pixel (there is nothing of it to push out of view).
+pub fn plan_push(renderer: &Renderer, before: &Render, fruit: u32, d: Vec3, leaf: u32, robot: &Robot, params: &PushParams) -> Option<PushPlan> {
+    let s = renderer.params.voxel_size;
+    let (u, v) = crate::occlusion::view::view_basis(d);
+    let view = &before.view;
+    let covered = before.pixels_of(leaf);
+    if covered.is_empty() {
+        return None;
+    }
+    let w = view.width.max(1);
+    let px_uv = |i: usize| -> (f32, f32) {
+        let (a, b) = ((i % w) as i32 + view.origin_px[0], (i / w) as i32 + view.origin_px[1]);
+        ((a as f32 + 0.5) * s, (b as f32 + 0.5) * s)
+    };
+    let (mut cu, mut cv) = (0.0f32, 0.0f32);
+    for &i in &covered {
+        let (a, b) = px_uv(i);
+        cu += a;
+        cv += b;
+    }
+    let (cu, cv) = (cu / covered.len() as f32, cv / covered.len() as f32);
+    let leaf_pts = renderer.points_of(leaf);
+    let fruit_pts = renderer.points_of(fruit);
+    if leaf_pts.is_empty() || fruit_pts.is_empty() {
+        return None;
+    }
+    let uv = |p: Vec3| (p.dot(u), p.dot(v));
+    let target = *leaf_pts.iter().min_by(|a, b| {
+        let (da, db) = (uv(**a), uv(**b));
+        let ea = (da.0 - cu).powi(2) + (da.1 - cv).powi(2);
+        let eb = (db.0 - cu).powi(2) + (db.1 - cv).powi(2);
+        ea.total_cmp(&eb)
+    })?;
+    let fc = fruit_pts.iter().copied().sum::<Vec3>() / fruit_pts.len() as f32;
+    let (fu, fv) = uv(fc);
+    let mut dir = (cu - fu, cv - fv);
+    if (dir.0 * dir.0 + dir.1 * dir.1).sqrt() < 0.002 {
+        let lc = leaf_pts.iter().copied().sum::<Vec3>() / leaf_pts.len() as f32;
+        let (lu, lv) = uv(lc);
+        dir = (lu - fu, lv - fv);
+    }
+    let len = (dir.0 * dir.0 + dir.1 * dir.1).sqrt();
+    let dir = if len > 1e-6 { (dir.0 / len, dir.1 / len) } else { (1.0, 0.0) };
+    // The leaf's footprint, at pixel resolution with the splat radius.
+    let mut foot = std::collections::HashSet::new();
+    for p in leaf_pts {
+        let (a, b) = uv(*p);
+        let (pa, pb) = (a / s, b / s);
+        for da in -1..=1 {
+            for db in -1..=1 {
+                let (qa, qb) = ((pa - 0.5).floor() as i32 + da, (pb - 0.5).floor() as i32 + db);
+                let (du, dv) = (qa as f32 + 0.5 - pa, qb as f32 + 0.5 - pb);
+                if du * du + dv * dv <= crate::occlusion::zbuffer::SPLAT_RADIUS.powi(2) {
+                    foot.insert((qa, qb));
+                }
+            }
+        }
+    }
+    let on = |a: f32, b: f32| foot.contains(&((a / s).floor() as i32, (b / s).floor() as i32));
+    let step = 0.5 * s;
+    let mut last = 0.0f32;
+    let mut t = 0.0f32;
+    while t < 0.5 {
+        t += step;
+        if on(cu - dir.0 * t, cv - dir.1 * t) {
+            last = t;
+        } else if t - last > 2.0 * s {
+            break;
+        }
+    }
+    let back = last + robot.contact_radius + params.clearance;
+    let (su, sv) = (cu - dir.0 * back, cv - dir.1 * back);
+    let (eu, ev) = (cu + dir.0 * params.push_distance, cv + dir.1 * params.push_distance);
+    let rotation = robot.tip_rotation(-d);
+    let pointing = rotation * Vec3::Z;
+    let depth = if pointing.dot(-d) > 0.9 {
+        // Deepest leaf point in front of the fruit silhouette, from the covered pixels' points.
+        let fruit_front = fruit_pts.iter().map(|p| p.dot(d)).fold(f32::NEG_INFINITY, f32::max);
+        let in_front: Vec<f32> = leaf_pts
+            .iter()
+            .filter(|p| {
+                let (a, b) = uv(**p);
+                let (ia, ib) = ((a / s).floor() as i32 - view.origin_px[0], (b / s).floor() as i32 - view.origin_px[1]);
+                ia >= 0 && ib >= 0 && (ia as usize) < view.width && (ib as usize) < view.height && view.pixels[ib as usize * w + ia as usize].is_some()
+            })
+            .map(|p| p.dot(d))
+            .collect();
+        let deepest = in_front.iter().copied().fold(f32::INFINITY, f32::min);
+        let deepest = if deepest.is_finite() { deepest } else { target.dot(d) };
+        (deepest - 0.5 * robot.contact_radius).max(fruit_front + robot.contact_radius + 0.002)
+    } else {
+        target.dot(d)
+    };
+    let at = |a: f32, b: f32| u * a + v * b + d * depth;
+    let approach_end = at(su, sv);
+    Some(PushPlan {
+        target,
+        waypoints: [approach_end + d * params.standoff, approach_end, at(eu, ev)],
+        rotation,
+        sweep: (u * dir.0 + v * dir.1).normalize(),
+        d,
+    })
+}
+
+/// Checks every body the solver touched for a blow-up.
+fn blow_up(world: &World, pipeline: &PhysicsPipeline) -> Option<String> {
+    if !pipeline.quarantine().is_empty() {
+        return Some("rapier quarantined a non-finite body".to_string());
+    }
+    for h in world.islands.active_bodies() {
+        let b = &world.bodies[h];
+        let (p, lv, av) = (b.position(), b.linvel(), b.angvel());
+        if !(p.translation.is_finite() && p.rotation.is_finite() && lv.is_finite() && av.is_finite()) {
+            return Some("non-finite body state".to_string());
+        }
+        if lv.length() > MAX_LINEAR_SPEED {
+            return Some(format!("linear speed {:.1} m/s", lv.length()));
+        }
+        if av.length() > MAX_ANGULAR_SPEED {
+            return Some(format!("angular speed {:.0} rad/s", av.length()));
+        }
+    }
+    None
+}
+
+/// Moves the robot's TCP along `path` (`(point, speed)` legs after the first point), then holds
+/// for `hold` seconds, tracking contacts with `leaf` and its joint angles.
+fn drive(sim: &SimScene, world: &mut World, robot: &Robot, rot: Rotation, path: &[(Vec3, f32)], hold: f32, leaf: Option<u32>) -> (Option<String>, f32, f32, bool, usize) {
+    let leaf_colliders: Vec<ColliderHandle> =
+        leaf.map(|l| sim.organ_parts[l as usize].iter().flat_map(|&p| sim.parts[p].colliders.iter().copied()).collect()).unwrap_or_default();
+    // Leg end times.
+    let mut times = vec![0.0f32];
+    for w in path.windows(2) {
+        let t = times.last().copied().unwrap_or(0.0) + (w[1].0 - w[0].0).length() / w[1].1.max(1e-6);
+        times.push(t);
+    }
+    let total = times.last().copied().unwrap_or(0.0) + hold;
+    let steps = (total / DT).ceil() as usize;
+    let mut pipeline = PhysicsPipeline::new();
+    let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
+    for step in 1..=steps {
+        let t = step as f32 * DT;
+        let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len().max(1)) - 1;
+        let tcp = if leg + 1 < path.len() && t <= *times.last().unwrap_or(&0.0) {
+            let (a, b) = (path[leg].0, path[leg + 1].0);
+            let span = (times[leg + 1] - times[leg]).max(1e-9);
+            a.lerp(b, ((t - times[leg]) / span).clamp(0.0, 1.0))
+        } else {
+            path.last().map(|p| p.0).unwrap_or(Vec3::ZERO)
+        };
+        if let Some(b) = world.bodies.get_mut(sim.robot_body) {
+            b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
+        }
+        world.step(&mut pipeline, &sim.filter);
+        if let Some(reason) = blow_up(world, &pipeline) {
+            return (Some(reason), max_impulse, max_joint, touched, step);
+        }
+        for &rc in &sim.robot_colliders {
+            for pair in world.narrow.contact_pairs_with(rc) {
+                let imp = pair.total_impulse_magnitude();
+                if imp.is_finite() {
+                    max_impulse = max_impulse.max(imp);
+                }
+                if imp > 0.0 && (leaf_colliders.contains(&pair.collider1) || leaf_colliders.contains(&pair.collider2)) {
+                    touched = true;
+                }
+            }
+        }
+        if let Some(l) = leaf {
+            max_joint = max_joint.max(sim.max_joint_angle_deg(world, l));
+        }
+    }
+    (None, max_impulse, max_joint, touched, steps)
+}
+
+/// Executes a plan on a clone of the settled world.
+pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32) -> PushRun {
+    let mut world = sim.world.clone();
+    let rot = plan.rotation;
+    let end_pose = robot.tip_pose(plan.waypoints[2], rot);
+    if let Mount::Gantry(g) = &robot.mount {
+        for w in plan.waypoints {
+            if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
+                return PushRun { world, failure: Some(format!("unreachable: {e}")), max_impulse: 0.0, max_joint_deg: 0.0, touched: false, steps: 0, robot_pose: end_pose };
+            }
+        }
+    }
+    let start = robot.tip_pose(plan.waypoints[0], rot);
+    if let Some(b) = world.bodies.get_mut(sim.robot_body) {
+        b.set_position(start, true);
+    }
+    let path = [(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed), (plan.waypoints[2], params.speed)];
+    let (failure, max_impulse, max_joint_deg, touched, steps) = drive(sim, &mut world, robot, rot, &path, params.hold, Some(leaf));
+    let robot_pose = *world.bodies[sim.robot_body].position();
+    PushRun { world, failure, max_impulse, max_joint_deg, touched, steps, robot_pose }
+}
+
+/// After a push: the finger backs out along +d_k by the standoff and leaves; the scene runs
+/// `settle` more seconds. Returns the pushed leaf's final largest joint angle from its settled
+/// pose, degrees, and any blow-up.
+pub fn retract(sim: &SimScene, robot: &Robot, run: &mut PushRun, plan: &PushPlan, params: &PushParams, leaf: u32, settle: f32) -> (f32, Option<String>) {
+    let from = plan.waypoints[2];
+    let back = from + plan.d * params.standoff;
+    let away = back + plan.d * 0.5;
+    // Sleeping bodies do not wake when a contact disappears: wake everything the robot moved.
+    for h in run.world.islands.active_bodies().collect::<Vec<_>>() {
+        if let Some(b) = run.world.bodies.get_mut(h) {
+            b.wake_up(true);
+        }
+    }
+    for &p in &sim.organ_parts[leaf as usize] {
+        if let Some(b) = run.world.bodies.get_mut(sim.parts[p].body) {
+            b.wake_up(true);
+        }
+    }
+    let path = [(from, 0.0), (back, params.approach_speed), (away, 1.0)];
+    let (failure, _, _, _, _) = drive(sim, &mut run.world, robot, plan.rotation, &path, settle, None);
+    (sim.max_joint_angle_deg(&run.world, leaf), failure)
+}
+
+/// Robot pose at the end of a plan (for renders without a run).
+pub fn plan_end_pose(robot: &Robot, plan: &PushPlan) -> Pose {
+    robot.tip_pose(plan.waypoints[2], plan.rotation)
+}

@@ -1,0 +1,779 @@
+//! Trials: for each query (i, k) whose labelled union is at least `min_union`, push every
+//! candidate leaf that covers part of the fruit in the settled view (the simulated oracle's
+//! sweep), each from the settled state; every ranker's top-1..3 picks are then read off these
+//! trials (a pick that covers nothing in view is not pushed and gains 0).
+//!
+//! Per query and ranker: gain@k = the best single-push gain among the ranker's first k picks
+//! (the robot tries them one at a time, the scene reset in between), efficiency = gain@1 / best
+//! gain over all candidates (only where the best gain is ≥ 0.01), regret = best − gain@1,
+//! success = U after the top-1 push < 0.25. Label–gain agreement: Spearman's ρ between each label
+//! (exclusive, mass, potential) and the simulated gains over the pushed candidates of a query
+//! (defined for ≥ 3 candidates with non-constant values), averaged over queries, and pooled
+//! over all pushes.
+
+use super::measure::{Render, Renderer};
+use super::physics::{PhysicsOptions, SettleReport, SimScene};
+use super::push::{execute, plan_push, PushParams, PushPlan};
+use super::robot::{Robot, DEFAULT_TIP_LINK};
+use crate::dataset::manifest::read_manifest;
+use crate::dataset::scene_file::read_labels;
+use crate::dataset::{load_scene, scene_dir_name};
+use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
+use crate::metrics::{bootstrap_mean_ci95, predicted_order, MeanInterval, RankedCandidate};
+use crate::occlusion::{LabelVariant, K};
+use crate::plant::OrganClass;
+use crate::rank::eval::{split_indices, SplitChoice};
+use crate::rank::{parse_ranker, Ranker, SceneInput};
+use crate::util::write_atomic;
+use anyhow::{bail, Context, Result};
+use indicatif::ProgressBar;
+use parry3d::math::Vec3;
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Name of the simulated oracle (picks by simulated gain) in the outputs.
+pub const SIM_ORACLE: &str = "sim-oracle";
+/// Union below which a query counts as a success after the top-1 push.
+pub const SUCCESS_UNION: f64 = 0.25;
+/// Best gain below which efficiency is undefined.
+pub const MIN_BEST_GAIN: f64 = 0.01;
+/// Bootstrap resamples for the 95 % intervals.
+pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+/// Bootstrap seed.
+pub const BOOTSTRAP_SEED: u64 = 0x5EED_0F_9054;
+
+/// Settings of a push benchmark run.
+#[derive(Clone, Debug)]
+pub struct PushOptions {
+    /// Dataset folder.
+    pub dir: PathBuf,
+    /// Ranker names (as for `sgdor eval`).
+    pub rankers: Vec<String>,
+    /// Scenes to use.
+    pub split: SplitChoice,
+    /// At most this many scenes of the split (first ones), all if `None`.
+    pub scenes: Option<usize>,
+    /// Labels that define the queries and the oracles.
+    pub variant: LabelVariant,
+    /// At most this many queries per scene (evenly spaced over its eligible ones).
+    pub queries_per_scene: Option<usize>,
+    /// Queries need a labelled union of at least this.
+    pub min_union: f32,
+    /// URDF robot (default: the bundled finger).
+    pub robot: Option<PathBuf>,
+    /// Tip link name.
+    pub tip_link: String,
+    /// Push primitive settings.
+    pub push: PushParams,
+    /// Physics model settings.
+    pub physics: PhysicsOptions,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+impl PushOptions {
+    /// Defaults for `dir` and `rankers`.
+    pub fn new(dir: PathBuf, rankers: Vec<String>) -> Self {
+        Self {
+            dir,
+            rankers,
+            split: SplitChoice::All,
+            scenes: None,
+            variant: LabelVariant::Zbuf,
+            queries_per_scene: None,
+            min_union: 0.3,
+            robot: None,
+            tip_link: DEFAULT_TIP_LINK.to_string(),
+            push: PushParams::default(),
+            physics: PhysicsOptions::default(),
+            progress: false,
+        }
+    }
+}
+
+/// One push (one row of `trials.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialRow {
+    /// Scene index.
+    pub scene: u32,
+    /// Fruit id.
+    pub fruit: u32,
+    /// Direction 0–17.
+    pub direction: usize,
+    /// Pushed leaf.
+    pub leaf: u32,
+    /// Labelled union.
+    pub u_label: f64,
+    /// Union in the settled scene's re-render.
+    pub u_before: f64,
+    /// Union while the finger holds.
+    pub u_after: f64,
+    /// u_before − u_after.
+    pub gain: f64,
+    /// Share of the silhouette the robot itself covers while holding.
+    pub finger_occlusion: f64,
+    /// Share of the silhouette newly covered by other leaves.
+    pub others_into_view: f64,
+    /// Fruit displacement from its settled position, mm.
+    pub fruit_displacement_mm: f64,
+    /// Pushed leaf's largest joint rotation, degrees.
+    pub max_joint_deg: f64,
+    /// Largest robot contact impulse in one step, N·s.
+    pub max_impulse: f64,
+    /// Whether the robot touched the pushed leaf.
+    pub touched: bool,
+    /// Labelled potential, exclusive and mass of the leaf.
+    pub potential: f64,
+    /// Exclusive label.
+    pub exclusive: f64,
+    /// Mass label.
+    pub mass: f64,
+    /// Steps simulated.
+    pub steps: usize,
+    /// Blow-up or unreachable target (the trial then counts as gain 0).
+    pub failure: Option<String>,
+}
+
+/// One query for one ranker (one row of `queries.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct QueryRow {
+    /// Scene index.
+    pub scene: u32,
+    /// Fruit id.
+    pub fruit: u32,
+    /// Direction.
+    pub direction: usize,
+    /// Ranker name.
+    pub ranker: String,
+    /// Labelled union.
+    pub u_label: f64,
+    /// Settled union.
+    pub u_before: f64,
+    /// Candidate leaves.
+    pub candidates: usize,
+    /// Candidates pushed (covering part of the fruit in view).
+    pub pushed: usize,
+    /// Top-3 picks.
+    pub picks: Vec<u32>,
+    /// gain@1..3.
+    pub gain: [f64; 3],
+    /// Best single-push gain over all candidates.
+    pub best_gain: f64,
+    /// gain@1 / best gain (None if best < [`MIN_BEST_GAIN`]).
+    pub efficiency: Option<f64>,
+    /// best − gain@1.
+    pub regret: f64,
+    /// U after the top-1 push.
+    pub u_after_top1: f64,
+    /// u_after_top1 < 0.25.
+    pub success: bool,
+    /// Spearman ρ between the ranker's scores and the simulated gains (pushed candidates).
+    pub rho_score: Option<f64>,
+    /// Spearman ρ of exclusive, mass, potential labels vs simulated gains.
+    pub rho_labels: [Option<f64>; 3],
+}
+
+/// Summary of one ranker (one row of `summary.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Ranker name.
+    pub ranker: String,
+    /// Queries.
+    pub queries: usize,
+    /// Mean gain@1..3 with 95 % bootstrap intervals.
+    pub gain: [Option<MeanInterval>; 3],
+    /// Mean efficiency with its interval, over queries where it is defined.
+    pub efficiency: Option<MeanInterval>,
+    /// Queries with a defined efficiency.
+    pub efficiency_queries: usize,
+    /// Mean regret.
+    pub regret: Option<f64>,
+    /// Success rate with its interval.
+    pub success: Option<MeanInterval>,
+    /// Mean per-query Spearman ρ of the ranker's scores vs gains.
+    pub rho_score: Option<f64>,
+}
+
+/// Label–gain agreement over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LabelCorrelations {
+    /// Mean per-query Spearman ρ (exclusive, mass, potential).
+    pub per_query: [Option<f64>; 3],
+    /// Queries where ρ was defined (exclusive, mass, potential).
+    pub queries: [usize; 3],
+    /// Spearman ρ pooled over all pushes.
+    pub pooled: [Option<f64>; 3],
+}
+
+/// Everything a run produced.
+#[derive(Clone, Debug)]
+pub struct PushOutput {
+    /// One row per push, in (scene, fruit, direction, leaf) order.
+    pub trials: Vec<TrialRow>,
+    /// One row per query and ranker (rankers in the order given, then the sim-oracle).
+    pub queries: Vec<QueryRow>,
+    /// One row per ranker, then the sim-oracle.
+    pub summary: Vec<SummaryRow>,
+    /// Label–gain correlations.
+    pub correlations: LabelCorrelations,
+    /// Settle report per scene.
+    pub settle: Vec<(u32, SettleReport)>,
+    /// Seconds spent loading and settling scenes.
+    pub setup_seconds: f64,
+    /// Seconds spent in trials (physics + re-render).
+    pub trial_seconds: f64,
+    /// Trials that blew up or were unreachable.
+    pub failures: usize,
+}
+
+/// Spearman's ρ with average ranks for ties; `None` for fewer than 3 pairs or a constant side.
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.len() < 3 || x.iter().chain(y).any(|v| !v.is_finite()) {
+        return None;
+    }
+    let rank = |v: &[f64]| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+        let mut r = vec![0.0; v.len()];
+        let mut i = 0;
+        while i < idx.len() {
+            let mut j = i;
+            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+                j += 1;
+            }
+            let avg = (i + j) as f64 / 2.0 + 1.0;
+            for &k in &idx[i..=j] {
+                r[k] = avg;
+            }
+            i = j + 1;
+        }
+        r
+    };
+    let (rx, ry) = (rank(x), rank(y));
+    let n = rx.len() as f64;
+    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in rx.iter().zip(&ry) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    if sxx <= 0.0 || syy <= 0.0 {
+        return None;
+    }
+    Some(sxy / (sxx * syy).sqrt())
+}
+
+/// A candidate of a query with its labels.
+#[derive(Clone, Debug)]
+struct Candidate {
+    leaf: u32,
+    potential: f64,
+    exclusive: f64,
+    mass: f64,
+}
+
+/// A query prepared in the settled scene.
+struct Query {
+    fruit: u32,
+    k: usize,
+    d: Vec3,
+    u_label: f64,
+    before: Render,
+    candidates: Vec<Candidate>,
+    /// Per ranker: scores aligned with `candidates`.
+    scores: Vec<Vec<f64>>,
+    /// Pushes: (candidate index, plan).
+    plans: Vec<(usize, PushPlan)>,
+}
+
+struct SceneWork {
+    index: u32,
+    sim: SimScene,
+    renderer: Renderer,
+    queries: Vec<Query>,
+}
+
+/// Loads a scene, settles it and prepares its queries.
+fn prepare_scene(opts: &PushOptions, index: u32, rankers: &[Box<dyn Ranker>], robot: &Robot, cloud_cfg: &crate::cloud::CloudConfig) -> Result<SceneWork> {
+    let dir = opts.dir.join("scenes").join(scene_dir_name(index));
+    let loaded = load_scene(&dir)?;
+    let labels = read_labels(&dir, &loaded.file, opts.variant)?;
+    let ctx = || format!("scene {index}");
+    let sim = SimScene::build(&loaded.scene, robot, &opts.physics).with_context(ctx)?;
+    let renderer = Renderer::new(&sim, robot, cloud_cfg);
+    let nodes = nodes_from_cloud(&loaded.cloud, &ground_truth_class);
+    let input = SceneInput { index, loaded: &loaded, labels: &labels, nodes: &nodes };
+    let rankings: Vec<_> = rankers.iter().map(|r| r.rank_scene(&input).with_context(|| format!("ranker {}", r.name()))).collect::<Result<_>>()?;
+    let mut eligible = Vec::new();
+    for (fi, f) in labels.fruits.iter().enumerate() {
+        for k in 0..K {
+            if f.union[k] >= opts.min_union && !f.candidates.is_empty() {
+                eligible.push((fi, k));
+            }
+        }
+    }
+    if let Some(cap) = opts.queries_per_scene {
+        if eligible.len() > cap {
+            let n = eligible.len();
+            eligible = (0..cap).map(|i| eligible[i * n / cap]).collect();
+        }
+    }
+    let mut queries = Vec::with_capacity(eligible.len());
+    for (fi, k) in eligible {
+        let f = &labels.fruits[fi];
+        if loaded.scene.organs.get(f.fruit as usize).map(|o| o.class) != Some(OrganClass::Fruit) {
+            bail!("scene {index}: labels name fruit {} that the scene does not have", f.fruit);
+        }
+        let d = f.frame.direction(k);
+        let candidates: Vec<Candidate> = f
+            .candidates
+            .iter()
+            .map(|c| Candidate { leaf: c.leaf, potential: c.potential[k] as f64, exclusive: c.exclusive[k] as f64, mass: c.mass[k] as f64 })
+            .collect();
+        let mut scores = Vec::with_capacity(rankers.len());
+        for (r, ranking) in rankers.iter().zip(&rankings) {
+            let rk = ranking.get(fi).map(|per_k| &per_k[k]).with_context(|| format!("ranker {}: scene {index}: no ranking for fruit {}", r.name(), f.fruit))?;
+            if rk.scores.len() != candidates.len() {
+                bail!("ranker {}: scene {index} fruit {}: {} scores for {} candidates", r.name(), f.fruit, rk.scores.len(), candidates.len());
+            }
+            if !rk.scores.iter().any(|s| s.is_finite()) {
+                bail!("ranker {}: names no leaves for scene {index} fruit {} direction {k} ({} candidates, none scored)", r.name(), f.fruit, candidates.len());
+            }
+            scores.push(rk.scores.clone());
+        }
+        let before = renderer.render(&sim, &sim.world, f.fruit, d, None).with_context(ctx)?;
+        let plans = candidates.iter().enumerate().filter_map(|(ci, c)| plan_push(&renderer, &before, f.fruit, d, c.leaf, robot, &opts.push).map(|p| (ci, p))).collect();
+        queries.push(Query { fruit: f.fruit, k, d, u_label: f.union[k] as f64, before, candidates, scores, plans });
+    }
+    Ok(SceneWork { index, sim, renderer, queries })
+}
+
+/// Share of `after`'s silhouette newly covered by leaves other than `leaf`.
+fn others_into_view(sim: &SimScene, before: &Render, after: &Render, leaf: u32) -> f64 {
+    let is_other_leaf = |o: u32| o != leaf && sim.scene.organs.get(o as usize).is_some_and(|x| x.class == OrganClass::Leaf);
+    let mut had: HashMap<(i32, i32), bool> = HashMap::new();
+    let bw = before.view.width.max(1);
+    for (i, p) in before.view.pixels.iter().enumerate() {
+        if let Some(list) = p {
+            let key = ((i % bw) as i32 + before.view.origin_px[0], (i / bw) as i32 + before.view.origin_px[1]);
+            had.insert(key, list.iter().any(|&o| is_other_leaf(o)));
+        }
+    }
+    let aw = after.view.width.max(1);
+    let mut n = 0u32;
+    for (i, p) in after.view.pixels.iter().enumerate() {
+        if let Some(list) = p {
+            let key = ((i % aw) as i32 + after.view.origin_px[0], (i / aw) as i32 + after.view.origin_px[1]);
+            if list.iter().any(|&o| is_other_leaf(o)) && !had.get(&key).copied().unwrap_or(false) {
+                n += 1;
+            }
+        }
+    }
+    if after.silhouette == 0 { 0.0 } else { n as f64 / after.silhouette as f64 }
+}
+
+/// Runs one push and measures it.
+fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams) -> Result<TrialRow> {
+    let sim = &work.sim;
+    let c = &q.candidates[ci];
+    let run = execute(sim, robot, plan, params, c.leaf);
+    let u_before = q.before.union();
+    let mut row = TrialRow {
+        scene: work.index,
+        fruit: q.fruit,
+        direction: q.k,
+        leaf: c.leaf,
+        u_label: q.u_label,
+        u_before,
+        u_after: u_before,
+        gain: 0.0,
+        finger_occlusion: 0.0,
+        others_into_view: 0.0,
+        fruit_displacement_mm: 0.0,
+        max_joint_deg: run.max_joint_deg as f64,
+        max_impulse: run.max_impulse as f64,
+        touched: run.touched,
+        potential: c.potential,
+        exclusive: c.exclusive,
+        mass: c.mass,
+        steps: run.steps,
+        failure: run.failure.clone(),
+    };
+    if run.failure.is_some() {
+        return Ok(row);
+    }
+    let after = work.renderer.render(sim, &run.world, q.fruit, q.d, Some(run.robot_pose))?;
+    row.u_after = after.union();
+    row.gain = u_before - row.u_after;
+    row.finger_occlusion = after.robot_share();
+    row.others_into_view = others_into_view(sim, &q.before, &after, c.leaf);
+    if let Some(&p) = sim.organ_parts[q.fruit as usize].first() {
+        let h = sim.parts[p].body;
+        row.fruit_displacement_mm = ((run.world.bodies[h].position().translation - sim.world.bodies[h].position().translation).length() * 1000.0) as f64;
+    }
+    Ok(row)
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Per-query rows of one ranker (`scores` None = the sim-oracle).
+fn query_rows(name: &str, work: &SceneWork, q: &Query, scores: Option<&[f64]>, gains: &HashMap<usize, (f64, f64)>) -> QueryRow {
+    // gains: candidate index → (gain, u_after) for pushed candidates that did not fail.
+    let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
+    let order: Vec<usize> = match scores {
+        Some(s) => {
+            let rc: Vec<RankedCandidate> = q.candidates.iter().zip(s).map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc }).collect();
+            predicted_order(&rc)
+        }
+        None => {
+            let rc: Vec<RankedCandidate> = q.candidates.iter().enumerate().map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) }).collect();
+            predicted_order(&rc)
+        }
+    };
+    let picks: Vec<usize> = order.iter().copied().take(3).collect();
+    let mut g = [0.0f64; 3];
+    let mut best_so_far = f64::NEG_INFINITY;
+    for (slot, gk) in g.iter_mut().enumerate() {
+        if let Some(&ci) = picks.get(slot) {
+            best_so_far = best_so_far.max(gain_of(ci));
+        }
+        *gk = if best_so_far.is_finite() { best_so_far } else { 0.0 };
+    }
+    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
+    let u_before = q.before.union();
+    let u_after_top1 = picks.first().and_then(|ci| gains.get(ci)).map(|g| g.1).unwrap_or(u_before);
+    let pushed: Vec<usize> = {
+        let mut v: Vec<usize> = gains.keys().copied().collect();
+        v.sort_unstable();
+        v
+    };
+    let gvec: Vec<f64> = pushed.iter().map(|&ci| gain_of(ci)).collect();
+    let rho_score = scores.and_then(|s| spearman(&pushed.iter().map(|&ci| s[ci]).collect::<Vec<_>>(), &gvec));
+    let label = |f: &dyn Fn(&Candidate) -> f64| spearman(&pushed.iter().map(|&ci| f(&q.candidates[ci])).collect::<Vec<_>>(), &gvec);
+    QueryRow {
+        scene: work.index,
+        fruit: q.fruit,
+        direction: q.k,
+        ranker: name.to_string(),
+        u_label: q.u_label,
+        u_before,
+        candidates: q.candidates.len(),
+        pushed: pushed.len(),
+        picks: picks.iter().map(|&ci| q.candidates[ci].leaf).collect(),
+        gain: g,
+        best_gain: best,
+        efficiency: (best >= MIN_BEST_GAIN).then(|| g[0] / best),
+        regret: best - g[0],
+        u_after_top1,
+        success: u_after_top1 < SUCCESS_UNION,
+        rho_score,
+        rho_labels: [label(&|c| c.exclusive), label(&|c| c.mass), label(&|c| c.potential)],
+    }
+}
+
+fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
+    let ci = |v: &[f64]| bootstrap_mean_ci95(v, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED);
+    let gain = std::array::from_fn(|k| ci(&rows.iter().map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let eff: Vec<f64> = rows.iter().filter_map(|r| r.efficiency).collect();
+    let rho: Vec<f64> = rows.iter().filter_map(|r| r.rho_score).collect();
+    SummaryRow {
+        ranker: name.to_string(),
+        queries: rows.len(),
+        gain,
+        efficiency: ci(&eff),
+        efficiency_queries: eff.len(),
+        regret: mean(&rows.iter().map(|r| r.regret).collect::<Vec<_>>()),
+        success: ci(&rows.iter().map(|r| if r.success { 1.0 } else { 0.0 }).collect::<Vec<_>>()),
+        rho_score: mean(&rho),
+    }
+}
+
+/// Runs the benchmark. Nothing is written.
+pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
+    if opts.rankers.is_empty() {
+        bail!("--ranker: name at least one ranker");
+    }
+    if !(opts.min_union.is_finite() && (0.0..=1.0).contains(&opts.min_union)) {
+        bail!("--min-union {}: must lie in [0, 1]", opts.min_union);
+    }
+    if opts.queries_per_scene == Some(0) {
+        bail!("--queries: must be at least 1");
+    }
+    opts.push.validate().context("push settings")?;
+    let manifest = read_manifest(&opts.dir)?;
+    let rankers: Vec<Box<dyn Ranker>> = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<_>>()?;
+    for r in &rankers {
+        r.check(manifest.scenes)?;
+    }
+    let robot = match &opts.robot {
+        Some(p) => Robot::load(p, &opts.tip_link)?,
+        None => Robot::finger()?,
+    };
+    let mut scenes = split_indices(&manifest, opts.split);
+    if let Some(n) = opts.scenes {
+        scenes.truncate(n);
+    }
+    if scenes.is_empty() {
+        bail!("{}: no scenes to push in (split {:?})", opts.dir.display(), opts.split);
+    }
+    let cloud_cfg = manifest.config.cloud.clone();
+    let t0 = std::time::Instant::now();
+    let bar = if opts.progress { ProgressBar::new(scenes.len() as u64).with_message("settling") } else { ProgressBar::hidden() };
+    let works: Vec<SceneWork> = scenes
+        .par_iter()
+        .map(|&index| {
+            let w = prepare_scene(opts, index, &rankers, &robot, &cloud_cfg);
+            bar.inc(1);
+            w
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let setup_seconds = t0.elapsed().as_secs_f64();
+
+    let jobs: Vec<(usize, usize, usize)> = works
+        .iter()
+        .enumerate()
+        .flat_map(|(wi, w)| w.queries.iter().enumerate().flat_map(move |(qi, q)| (0..q.plans.len()).map(move |pi| (wi, qi, pi))))
+        .collect();
+    let t1 = std::time::Instant::now();
+    let bar = if opts.progress { ProgressBar::new(jobs.len() as u64) } else { ProgressBar::hidden() };
+    let trials: Vec<TrialRow> = jobs
+        .par_iter()
+        .map(|&(wi, qi, pi)| {
+            let w = &works[wi];
+            let q = &w.queries[qi];
+            let (ci, plan) = &q.plans[pi];
+            let r = run_trial(w, q, *ci, plan, &robot, &opts.push).with_context(|| format!("scene {} fruit {} direction {} leaf {}", w.index, q.fruit, q.k, q.candidates[*ci].leaf));
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let trial_seconds = t1.elapsed().as_secs_f64();
+
+    // Per query: candidate index → (gain, u_after) of the pushes that did not fail.
+    let mut per_query: Vec<Vec<HashMap<usize, (f64, f64)>>> = works.iter().map(|w| vec![HashMap::new(); w.queries.len()]).collect();
+    for (&(wi, qi, pi), t) in jobs.iter().zip(&trials) {
+        if t.failure.is_none() {
+            let ci = works[wi].queries[qi].plans[pi].0;
+            per_query[wi][qi].insert(ci, (t.gain, t.u_after));
+        }
+    }
+    let mut queries = Vec::new();
+    let names: Vec<String> = rankers.iter().map(|r| r.name().to_string()).chain(std::iter::once(SIM_ORACLE.to_string())).collect();
+    for (ri, name) in names.iter().enumerate() {
+        for (wi, w) in works.iter().enumerate() {
+            for (qi, q) in w.queries.iter().enumerate() {
+                let scores = q.scores.get(ri).map(|s| s.as_slice());
+                queries.push(query_rows(name, w, q, scores, &per_query[wi][qi]));
+            }
+        }
+    }
+    let summary = names
+        .iter()
+        .map(|n| {
+            let rows: Vec<&QueryRow> = queries.iter().filter(|q| &q.ranker == n).collect();
+            summarize(n, &rows)
+        })
+        .collect();
+    // Label correlations: one value per query (from the sim-oracle rows, which cover every query).
+    let oracle_rows: Vec<&QueryRow> = queries.iter().filter(|q| q.ranker == SIM_ORACLE).collect();
+    let mut correlations = LabelCorrelations::default();
+    for l in 0..3 {
+        let v: Vec<f64> = oracle_rows.iter().filter_map(|r| r.rho_labels[l]).collect();
+        correlations.per_query[l] = mean(&v);
+        correlations.queries[l] = v.len();
+    }
+    let ok: Vec<&TrialRow> = trials.iter().filter(|t| t.failure.is_none()).collect();
+    let gains: Vec<f64> = ok.iter().map(|t| t.gain).collect();
+    correlations.pooled = [
+        spearman(&ok.iter().map(|t| t.exclusive).collect::<Vec<_>>(), &gains),
+        spearman(&ok.iter().map(|t| t.mass).collect::<Vec<_>>(), &gains),
+        spearman(&ok.iter().map(|t| t.potential).collect::<Vec<_>>(), &gains),
+    ];
+    let failures = trials.len() - ok.len();
+    let settle = works.iter().map(|w| (w.index, w.sim.settle)).collect();
+    Ok(PushOutput { trials, queries, summary, correlations, settle, setup_seconds, trial_seconds, failures })
+}
+
+fn f6(x: f64) -> String {
+    format!("{x:.6}")
+}
+
+fn opt6(x: Option<f64>) -> String {
+    x.map(f6).unwrap_or_default()
+}
+
+/// `trials.csv`.
+pub fn trials_csv(rows: &[TrialRow]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "scene", "fruit", "direction", "leaf", "u_label", "u_before", "u_after", "gain", "finger_occlusion", "others_into_view", "fruit_displacement_mm", "max_joint_deg",
+        "max_impulse", "touched", "potential", "exclusive", "mass", "steps", "failure",
+    ])?;
+    for r in rows {
+        w.write_record([
+            r.scene.to_string(),
+            r.fruit.to_string(),
+            r.direction.to_string(),
+            r.leaf.to_string(),
+            f6(r.u_label),
+            f6(r.u_before),
+            f6(r.u_after),
+            f6(r.gain),
+            f6(r.finger_occlusion),
+            f6(r.others_into_view),
+            format!("{:.3}", r.fruit_displacement_mm),
+            format!("{:.3}", r.max_joint_deg),
+            format!("{:.6e}", r.max_impulse),
+            (r.touched as u8).to_string(),
+            f6(r.potential),
+            f6(r.exclusive),
+            f6(r.mass),
+            r.steps.to_string(),
+            r.failure.clone().unwrap_or_default(),
+        ])?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `queries.csv`.
+pub fn queries_csv(rows: &[QueryRow]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "scene", "fruit", "direction", "ranker", "u_label", "u_before", "candidates", "pushed", "picks", "gain1", "gain2", "gain3", "best_gain", "efficiency", "regret",
+        "u_after_top1", "success", "rho_score", "rho_exclusive", "rho_mass", "rho_potential",
+    ])?;
+    for r in rows {
+        w.write_record([
+            r.scene.to_string(),
+            r.fruit.to_string(),
+            r.direction.to_string(),
+            r.ranker.clone(),
+            f6(r.u_label),
+            f6(r.u_before),
+            r.candidates.to_string(),
+            r.pushed.to_string(),
+            r.picks.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(";"),
+            f6(r.gain[0]),
+            f6(r.gain[1]),
+            f6(r.gain[2]),
+            f6(r.best_gain),
+            opt6(r.efficiency),
+            f6(r.regret),
+            f6(r.u_after_top1),
+            (r.success as u8).to_string(),
+            opt6(r.rho_score),
+            opt6(r.rho_labels[0]),
+            opt6(r.rho_labels[1]),
+            opt6(r.rho_labels[2]),
+        ])?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `summary.csv`: one row per ranker; the label–gain correlations (the same for every row) close
+/// each row.
+pub fn summary_csv(rows: &[SummaryRow], c: &LabelCorrelations) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "ranker", "queries", "gain1", "gain1_lo", "gain1_hi", "gain2", "gain2_lo", "gain2_hi", "gain3", "gain3_lo", "gain3_hi", "efficiency", "efficiency_lo",
+        "efficiency_hi", "efficiency_queries", "regret", "success", "success_lo", "success_hi", "rho_score", "rho_exclusive", "rho_mass", "rho_potential",
+        "rho_exclusive_pooled", "rho_mass_pooled", "rho_potential_pooled",
+    ])?;
+    let mi = |m: Option<MeanInterval>| -> [String; 3] {
+        match m {
+            Some(m) => [f6(m.mean), f6(m.lo), f6(m.hi)],
+            None => [String::new(), String::new(), String::new()],
+        }
+    };
+    for r in rows {
+        let mut rec = vec![r.ranker.clone(), r.queries.to_string()];
+        for g in r.gain {
+            rec.extend(mi(g));
+        }
+        rec.extend(mi(r.efficiency));
+        rec.push(r.efficiency_queries.to_string());
+        rec.push(opt6(r.regret));
+        rec.extend(mi(r.success));
+        rec.push(opt6(r.rho_score));
+        rec.extend(c.per_query.iter().map(|x| opt6(*x)));
+        rec.extend(c.pooled.iter().map(|x| opt6(*x)));
+        w.write_record(&rec)?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The summary as a terminal table.
+pub fn summary_table(out: &PushOutput) -> String {
+    let ci = |m: Option<MeanInterval>| m.map(|m| format!("{:.3} [{:.3},{:.3}]", m.mean, m.lo, m.hi)).unwrap_or_else(|| "-".into());
+    let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+    let mut s = format!(
+        "{:<20} {:>7} {:>21} {:>21} {:>21} {:>21} {:>21} {:>7}\n",
+        "ranker", "queries", "gain@1", "gain@2", "gain@3", "efficiency", "success", "rho"
+    );
+    for r in &out.summary {
+        s += &format!(
+            "{:<20} {:>7} {:>21} {:>21} {:>21} {:>21} {:>21} {:>7}\n",
+            r.ranker,
+            r.queries,
+            ci(r.gain[0]),
+            ci(r.gain[1]),
+            ci(r.gain[2]),
+            ci(r.efficiency),
+            ci(r.success),
+            f(r.rho_score)
+        );
+    }
+    let c = &out.correlations;
+    s += &format!(
+        "label–gain Spearman rho, mean per query (queries): exclusive {} ({}), mass {} ({}), potential {} ({}); pooled over {} pushes: {}, {}, {}\n",
+        f(c.per_query[0]),
+        c.queries[0],
+        f(c.per_query[1]),
+        c.queries[1],
+        f(c.per_query[2]),
+        c.queries[2],
+        out.trials.len() - out.failures,
+        f(c.pooled[0]),
+        f(c.pooled[1]),
+        f(c.pooled[2])
+    );
+    let disp: Vec<f64> = out.settle.iter().map(|(_, r)| r.mean_displacement).collect();
+    s += &format!(
+        "{} pushes ({} blow-ups/unreachable); settle: mean vertex displacement {:.3} mm (worst scene {:.3} mm)\n",
+        out.trials.len(),
+        out.failures,
+        mean(&disp).unwrap_or(0.0) * 1000.0,
+        disp.iter().copied().fold(0.0, f64::max) * 1000.0
+    );
+    s
+}
+
+/// Writes `trials.csv`, `queries.csv` and `summary.csv` into `out` (created if missing).
+pub fn write_outputs(out_dir: &Path, out: &PushOutput) -> Result<()> {
+    std::fs::create_dir_all(out_dir).with_context(|| format!("{}: cannot create", out_dir.display()))?;
+    write_atomic(&out_dir.join("trials.csv"), &trials_csv(&out.trials)?)?;
+    write_atomic(&out_dir.join("queries.csv"), &queries_csv(&out.queries)?)?;
+    write_atomic(&out_dir.join("summary.csv"), &summary_csv(&out.summary, &out.correlations)?)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_handles_ties_and_degenerate_input() {
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]), Some(1.0));
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), Some(-1.0));
+        assert_eq!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
+        assert_eq!(spearman(&[1.0, 2.0], &[1.0, 2.0]), None);
+        let r = spearman(&[1.0, 2.0, 2.0, 4.0], &[1.0, 3.0, 2.0, 4.0]).unwrap();
+        assert!((r - 0.948_683).abs() < 1e-5, "{r}");
+    }
+}
