@@ -241,6 +241,19 @@ pub fn organ_chain(organ: &Organ) -> Option<OrganChain> {
     if segments.is_empty() {
         return None;
     }
+    // Conditioning: each segment's inertia is at least a quarter of the mean principal inertia of
+    // the segment it carries. A 0.15 g petiole carrying a 2.7 g blade (inertia ratio ≈ 200) made
+    // the iterative solver drift and large leaves swing without settling (12 cm displacement
+    // measured); the added inertia slows only the petiole's own spin, which carries no mass.
+    for s in (0..segments.len().saturating_sub(1)).rev() {
+        let next = segments[s + 1].inertia;
+        let target = 0.25 * (next.x_axis.x + next.y_axis.y + next.z_axis.z) / 3.0;
+        let cur = segments[s].inertia;
+        let low = cur.x_axis.x.min(cur.y_axis.y).min(cur.z_axis.z);
+        if low < target {
+            segments[s].inertia += Matrix::IDENTITY * (target - low);
+        }
+    }
     let mut vertex_segment = vec![0u8; mesh.vertices.len()];
     for (s, seg) in segments.iter().enumerate() {
         for &v in &seg.vertices {

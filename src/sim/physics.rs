@@ -4,8 +4,10 @@
 //! * **Leaves** are chains of three dynamic segments ([`super::leaf`]): stem → petiole → inner
 //!   blade → outer blade, joined by spherical impulse joints whose force-based motors act as
 //!   angular springs toward the rest pose (constants documented in [`super::leaf`]).
-//! * **Peduncles** hang on their stem and **fruits** on their peduncle by the same joints with
-//!   stiff springs.
+//! * **Peduncles** hang on their stem by the same joint with a stiff spring, and each **fruit**
+//!   rides rigidly on its peduncle's body (two colliders, one body). A separate fruit body on
+//!   a 3 g peduncle (mass ratio ≈ 50) made the iterative solver stretch the joints by up to
+//!   3 cm; a real fruit–peduncle junction is far stiffer than the peduncle–stem one anyway.
 //! * Every dynamic segment's collider is the convex hull of its sub-mesh (flat segments get
 //!   ±0.5 mm of thickness); mass properties are set explicitly (never through `density`).
 //! * The robot's end-effector group is one kinematic body, parked far above the row in the
@@ -94,6 +96,15 @@ impl PairFilter {
 impl PhysicsHooks for PairFilter {
     fn filter_contact_pair(&self, ctx: &PairFilterContext) -> Option<SolverFlags> {
         if self.excluded.contains(&Self::key(ctx.collider1, ctx.collider2)) { None } else { Some(SolverFlags::COMPUTE_RIGID_IMPULSES) }
+    }
+}
+
+/// A contact filter that drops every pair (the gravity-only refinement rounds).
+struct NoContacts;
+
+impl PhysicsHooks for NoContacts {
+    fn filter_contact_pair(&self, _: &PairFilterContext) -> Option<SolverFlags> {
+        None
     }
 }
 
@@ -316,6 +327,8 @@ impl SimScene {
         let mut local_vertices = vec![Vec::new(); n];
         let mut vertex_part = vec![Vec::new(); n];
         let mut chains: Vec<Option<OrganChain>> = vec![None; n];
+        // Organs riding on another organ's body (fruits on their peduncle), no joint of their own.
+        let mut hosted: Vec<Option<OrganChain>> = vec![None; n];
         for o in &scene.organs {
             let i = o.id as usize;
             if o.class == OrganClass::Stem {
@@ -337,12 +350,26 @@ impl SimScene {
             }
             let Some(chain) = leaf::organ_chain(o) else { continue };
             let group = if o.class == OrganClass::Leaf { G_LEAF } else { G_FRUIT };
+            // A fruit rides on its peduncle's body (see the module docs).
+            let host = match (o.class, o.parent) {
+                (OrganClass::Fruit, Some(p)) if scene.organs.get(p as usize).is_some_and(|q| q.class == OrganClass::Peduncle) => {
+                    organ_parts.get(p as usize).and_then(|v| v.first()).copied()
+                }
+                _ => None,
+            };
+            let mut frames = Vec::with_capacity(chain.segments.len());
             for (s, seg) in chain.segments.iter().enumerate() {
-                let rest = Pose::from_translation(seg.com);
-                let body = w.bodies.insert(RigidBodyBuilder::dynamic().pose(rest).build());
+                let (body, rest) = match host {
+                    Some(hp) => (parts[hp].body, parts[hp].rest),
+                    None => {
+                        let rest = Pose::from_translation(seg.com);
+                        (w.bodies.insert(RigidBodyBuilder::dynamic().pose(rest).build()), rest)
+                    }
+                };
                 let local: Vec<Vec3> = seg.hull_points.iter().map(|p| *p - seg.com).collect();
                 let col = ColliderBuilder::convex_hull(&local)
                     .ok_or_else(|| anyhow::anyhow!("organ {} segment {s}: degenerate convex hull", o.id))?
+                    .position(Pose::from_translation(seg.com - rest.translation))
                     .collision_groups(groups(group))
                     .friction(FRICTION)
                     .active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS)
@@ -351,16 +378,15 @@ impl SimScene {
                 let ch = w.colliders.insert_with_parent(col, body, &mut w.bodies);
                 organ_parts[i].push(parts.len());
                 parts.push(Part { organ: o.id, segment: s as u8, body, colliders: vec![ch], rest });
+                frames.push(rest.translation);
             }
-            local_vertices[i] = o
-                .mesh
-                .vertices
-                .iter()
-                .zip(&chain.vertex_segment)
-                .map(|(v, &s)| *v - chain.segments[s as usize].com)
-                .collect();
+            local_vertices[i] = o.mesh.vertices.iter().zip(&chain.vertex_segment).map(|(v, &s)| *v - frames[s as usize]).collect();
             vertex_part[i] = chain.vertex_segment.clone();
-            chains[i] = Some(chain);
+            if host.is_none() {
+                chains[i] = Some(chain);
+            } else {
+                hosted[i] = Some(chain);
+            }
         }
 
         // Joints, with the analytic gravity pre-rotation of each rest pose.
@@ -381,7 +407,7 @@ impl SimScene {
             let mut extra: Vec<(Vec3, f32, f32)> = Vec::new();
             if o.class == OrganClass::Peduncle {
                 for f in scene.organs.iter().filter(|f| f.parent == Some(o.id)) {
-                    if let Some(c) = &chains[f.id as usize] {
+                    if let Some(c) = &hosted[f.id as usize] {
                         extra.extend(c.segments.iter().map(|s| (s.com, s.mass, s.inertia_about(s.com))));
                     }
                 }
@@ -453,11 +479,15 @@ impl SimScene {
         }
     }
 
-    fn run(&mut self, seconds: f32) -> usize {
+    fn run(&mut self, seconds: f32, contacts: bool) -> usize {
         let steps = (seconds / DT).round() as usize;
         let mut pipeline = PhysicsPipeline::new();
         for _ in 0..steps {
-            self.world.step(&mut pipeline, &self.filter);
+            if contacts {
+                self.world.step(&mut pipeline, &self.filter);
+            } else {
+                self.world.step(&mut pipeline, &NoContacts);
+            }
         }
         steps
     }
@@ -473,8 +503,9 @@ impl SimScene {
     fn settle(&mut self, opts: &SettleOptions) {
         let mut steps = 0;
         for _ in 0..opts.rounds {
+            // Gravity alone: a leaf resting on another must not be "corrected" for the contact.
             self.reset_to_rest();
-            steps += self.run(opts.round_time);
+            steps += self.run(opts.round_time, false);
             // Rest bodies have identity rotation, so the residual relative rotation is the error;
             // fold it into the child frame: f2 ← f2 · E.
             let errors: Vec<Rotation> = (0..self.joints.len()).map(|j| self.relative_rotation(&self.world, j)).collect();
@@ -488,7 +519,7 @@ impl SimScene {
             }
         }
         self.reset_to_rest();
-        steps += self.run(opts.final_time);
+        steps += self.run(opts.final_time, true);
         // Put the settled scene to sleep: a trial then only simulates what the robot disturbs
         // (contacts and joints wake bodies). Residual motion after the final settle is below the
         // displacement the report measures.

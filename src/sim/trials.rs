@@ -409,10 +409,11 @@ fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Ro
     row.gain = u_before - row.u_after;
     row.finger_occlusion = after.robot_share();
     row.others_into_view = others_into_view(sim, &q.before, &after, c.leaf);
-    if let Some(&p) = sim.organ_parts[q.fruit as usize].first() {
-        let h = sim.parts[p].body;
-        row.fruit_displacement_mm = ((run.world.bodies[h].position().translation - sim.world.bodies[h].position().translation).length() * 1000.0) as f64;
-    }
+    let centroid = |w: &super::physics::World| {
+        let v = sim.posed_vertices(w, q.fruit);
+        v.iter().copied().sum::<Vec3>() / v.len().max(1) as f32
+    };
+    row.fruit_displacement_mm = ((centroid(&run.world) - centroid(&sim.world)).length() * 1000.0) as f64;
     Ok(row)
 }
 
