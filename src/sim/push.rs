@@ -4,9 +4,11 @@
 //! **Plan** (all in the settled scene, in the view plane of d_k):
 //! 1. *Target point* P: the centroid of the silhouette pixels leaf j covers (the part of the leaf
 //!    that covers the most of the fruit), snapped to the leaf's nearest voxel point.
-//! 2. *Sweep direction* s: in the view plane, from the fruit's centre through P ("away from the
-//!    fruit's centre"; if P is within 2 mm of the centre, from the centre toward the leaf's
-//!    centroid, else the view basis u).
+//! 2. *Sweep direction* s: in the view plane, away from the fruit's centre, along the direction
+//!    the leaf can actually swing: perpendicular to the line from its stem socket to P (a leaf
+//!    is inextensible, so a sweep along its own length only slides under it — measured gain 0.12
+//!    instead of 0.68 on the single-leaf test); the side is the one facing away from the fruit's
+//!    centre. Straight away from the centre when the socket is within 1 cm of P in view.
 //! 3. *Edge start* E: walking from P against s, the last point still on leaf j's footprint (its
 //!    projected voxels); the finger starts `contact_radius + clearance` beyond E, beside the leaf
 //!    on the fruit-centre side. A rigid-segment leaf can only be moved sideways by its edge:
@@ -142,14 +144,7 @@ pub fn plan_push(renderer: &Renderer, before: &Render, fruit: u32, d: Vec3, leaf
     })?;
     let fc = fruit_pts.iter().copied().sum::<Vec3>() / fruit_pts.len() as f32;
     let (fu, fv) = uv(fc);
-    let mut dir = (cu - fu, cv - fv);
-    if (dir.0 * dir.0 + dir.1 * dir.1).sqrt() < 0.002 {
-        let lc = leaf_pts.iter().copied().sum::<Vec3>() / leaf_pts.len() as f32;
-        let (lu, lv) = uv(lc);
-        dir = (lu - fu, lv - fv);
-    }
-    let len = (dir.0 * dir.0 + dir.1 * dir.1).sqrt();
-    let dir = if len > 1e-6 { (dir.0 / len, dir.1 / len) } else { (1.0, 0.0) };
+    let dir = sweep_direction(renderer, leaf, (cu, cv), (fu, fv), uv);
     // The leaf's footprint, at pixel resolution with the splat radius.
     let mut foot = std::collections::HashSet::new();
     for p in leaf_pts {
@@ -196,7 +191,7 @@ pub fn plan_push(renderer: &Renderer, before: &Render, fruit: u32, d: Vec3, leaf
             .collect();
         let deepest = in_front.iter().copied().fold(f32::INFINITY, f32::min);
         let deepest = if deepest.is_finite() { deepest } else { target.dot(d) };
-        (deepest - 0.5 * robot.contact_radius).max(fruit_front + robot.contact_radius + 0.002)
+        (deepest - 1.5 * robot.contact_radius).max(fruit_front + robot.contact_radius + 0.002)
     } else {
         target.dot(d)
     };
@@ -209,6 +204,26 @@ pub fn plan_push(renderer: &Renderer, before: &Render, fruit: u32, d: Vec3, leaf
         sweep: (u * dir.0 + v * dir.1).normalize(),
         d,
     })
+}
+
+/// The sweep direction in view-plane coordinates: the direction in which the leaf can swing
+/// about its stem socket (perpendicular to the socket → P line), on the side away from the
+/// fruit's centre; straight away from the centre when the socket is within 1 cm of P in view
+/// (looking along the leaf); the view basis u when P sits on the centre.
+fn sweep_direction(renderer: &Renderer, leaf: u32, p: (f32, f32), c: (f32, f32), uv: impl Fn(Vec3) -> (f32, f32)) -> (f32, f32) {
+    let norm = |x: (f32, f32)| (x.0 * x.0 + x.1 * x.1).sqrt();
+    let away = (p.0 - c.0, p.1 - c.1);
+    let socket = renderer.scene.organs.get(leaf as usize).map(|o| uv(o.socket)).unwrap_or(p);
+    let r = (p.0 - socket.0, p.1 - socket.1);
+    let dir = if norm(r) >= 0.01 {
+        let n = (-r.1 / norm(r), r.0 / norm(r));
+        let side = n.0 * away.0 + n.1 * away.1;
+        if side < 0.0 { (-n.0, -n.1) } else { n }
+    } else {
+        away
+    };
+    let l = norm(dir);
+    if l > 1e-6 { (dir.0 / l, dir.1 / l) } else { (1.0, 0.0) }
 }
 
 /// Checks every body the solver touched for a blow-up.

@@ -1,0 +1,236 @@
+//! The push benchmark: a single leaf pushed off a fruit, its return to rest, reproducible
+//! outputs, no NaN over many generated-scene trials, rankers' order, and bad input.
+
+use parry3d::math::Vec3;
+use sgdor::cloud::{sample_scene, CloudConfig};
+use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use sgdor::occlusion::{label_zbuffer, LabelParams};
+use sgdor::plant::builders::{self, FruitShapeParams, LeafShapeParams};
+use sgdor::plant::{BladeShape, FruitShape, Organ, OrganClass, OrganParams, PlacementStats, Scene};
+use sgdor::sim::measure::Renderer;
+use sgdor::sim::push::{execute, plan_push, retract, PushParams};
+use sgdor::sim::trials::{run_push, trials_csv, PushOptions};
+use sgdor::sim::{PhysicsOptions, Robot, SimScene};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A stem, one fruit on a peduncle and one leaf hanging over the fruit.
+fn one_leaf_scene() -> Scene {
+    let stem = builders::stem(Vec3::ZERO, 1.0, 0.008, 0.004, 0.0, 0.0, 1.0);
+    let (ped_socket, _) = builders::stem_point_at_height(&stem.axis, &stem.radii, 0.5);
+    let out = Vec3::X;
+    let ped_socket = ped_socket + out * 0.0064;
+    let (ped_mesh, ped_curve, ped_len) = builders::peduncle(ped_socket, out, 0.08, 0.012, 0.012, 0.003);
+    let top = *ped_curve.last().unwrap();
+    let fp = FruitShapeParams { shape: FruitShape::Blocky, height: 0.08, width: 0.075, lobes: 4, lobe_depth: 0.05, lobe_phase: 0.0 };
+    let fruit_mesh = builders::fruit(top, -Vec3::Z, &fp);
+    let (leaf_socket_axis, r) = builders::stem_point_at_height(&stem.axis, &stem.radii, 0.62);
+    let az = 0.15f32;
+    let leaf_socket = leaf_socket_axis + Vec3::new(az.cos(), az.sin(), 0.0) * (0.8 * r);
+    let lp = LeafShapeParams {
+        shape: BladeShape::Ovate,
+        blade_length: 0.12,
+        blade_width: 0.05,
+        petiole_length: 0.06,
+        petiole_radius: 0.0015,
+        azimuth: az,
+        elevation: 0.2,
+        midrib_curvature: 0.5,
+        droop: 0.5,
+        twist: 0.0,
+        cupping: 0.05,
+    };
+    let (leaf_mesh, leaf_skel) = builders::leaf(leaf_socket, &lp);
+    let organs = vec![
+        Organ {
+            id: 0,
+            class: OrganClass::Stem,
+            plant: 0,
+            parent: None,
+            socket: Vec3::ZERO,
+            skeleton: stem.axis.clone(),
+            params: OrganParams::Stem { height: 1.0, base_radius: 0.008, tip_radius: 0.004, curvature: 0.0, node_heights: vec![0.5, 0.62] },
+            mesh: stem.mesh,
+        },
+        Organ {
+            id: 1,
+            class: OrganClass::Peduncle,
+            plant: 0,
+            parent: Some(0),
+            socket: ped_socket,
+            skeleton: ped_curve,
+            params: OrganParams::Peduncle { length: ped_len as f64, radius: 0.003, azimuth_deg: 0.0 },
+            mesh: ped_mesh,
+        },
+        Organ {
+            id: 2,
+            class: OrganClass::Fruit,
+            plant: 0,
+            parent: Some(1),
+            socket: top,
+            skeleton: vec![top, top - Vec3::Z * 0.08],
+            params: OrganParams::Fruit { shape: FruitShape::Blocky, height: 0.08, width: 0.075, lobes: 4, lobe_depth: 0.05, tilt_deg: 0.0 },
+            mesh: fruit_mesh,
+        },
+        Organ {
+            id: 3,
+            class: OrganClass::Leaf,
+            plant: 0,
+            parent: Some(0),
+            socket: leaf_socket,
+            skeleton: leaf_skel,
+            params: OrganParams::Leaf {
+                shape: BladeShape::Ovate,
+                blade_length: 0.12,
+                blade_width: 0.05,
+                petiole_length: 0.06,
+                petiole_radius: 0.0015,
+                azimuth_deg: az.to_degrees() as f64,
+                elevation_deg: 0.2f64.to_degrees(),
+                midrib_curvature_deg: 0.5f64.to_degrees(),
+                droop_deg: 0.5f64.to_degrees(),
+                twist_deg: 0.0,
+                cupping: 0.05,
+            },
+            mesh: leaf_mesh,
+        },
+    ];
+    Scene { seed: 42, organs, stats: PlacementStats::default() }
+}
+
+#[test]
+fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {
+    let scene = one_leaf_scene();
+    let cfg = CloudConfig::default();
+    let cloud = sample_scene(&scene, &cfg);
+    let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
+    let f = &labels.fruits[0];
+    let leaf = &f.candidates[0];
+    assert_eq!(leaf.leaf, 3);
+    // The direction in which the leaf hides most of the fruit.
+    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+    let excl = leaf.exclusive[k] as f64;
+    assert!(excl > 0.3, "test scene: the leaf hides only {excl} of the fruit (k = {k})");
+    let robot = Robot::finger().unwrap();
+    let sim = SimScene::build(&scene, &robot, &PhysicsOptions::default()).unwrap();
+    assert!(sim.settle.mean_displacement < 0.002, "{:?}", sim.settle);
+    let r = Renderer::new(&sim, &robot, &cfg);
+    let d = f.frame.direction(k);
+    let before = r.render(&sim, &sim.world, 2, d, None).unwrap();
+    assert!((before.union() - f.union[k] as f64).abs() < 0.05, "settled U {} vs label {}", before.union(), f.union[k]);
+    let params = PushParams::default();
+    let plan = plan_push(&r, &before, 2, d, 3, &robot, &params).expect("the leaf is in view");
+    assert!(plan.sweep.dot(d).abs() < 1e-4, "the sweep lies in the view plane");
+    let mut run = execute(&sim, &robot, &plan, &params, 3);
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    assert!(run.touched);
+    let after = r.render(&sim, &run.world, 2, d, Some(run.robot_pose)).unwrap();
+    let gain = before.union() - after.union();
+    eprintln!("single leaf: exclusive {excl:.3}, gain {gain:.3}, U {:.3} -> {:.3}", before.union(), after.union());
+    assert!(gain >= 0.8 * excl, "gain {gain:.3} < 0.8 × exclusive {excl:.3} (U {:.3} → {:.3})", before.union(), after.union());
+    let (angle, failure) = retract(&sim, &robot, &mut run, &plan, &params, 3, 1.5);
+    assert!(failure.is_none(), "{failure:?}");
+    assert!(run.max_joint_deg > 10.0, "the push barely moved the leaf ({}°)", run.max_joint_deg);
+    eprintln!("single leaf: largest joint angle {:.1} deg during the push, {angle:.2} deg from rest after retracting", run.max_joint_deg);
+    assert!(angle < 2.0, "leaf {angle:.2}° from rest after the finger retracted");
+}
+
+fn dataset(dir: &Path, scenes: u32, seed: u64) -> PathBuf {
+    let out = dir.join("ds");
+    let opts = GenerateOptions {
+        out: out.clone(),
+        scenes,
+        seed,
+        config: GeneratorConfig::default(),
+        val_fraction: 0.2,
+        force: false,
+        resume: false,
+        labels: true,
+        progress: false,
+    };
+    generate_dataset(&opts).unwrap();
+    out
+}
+
+fn sgdor(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
+}
+
+#[test]
+fn pushes_are_reproducible_finite_and_oracle_beats_random() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = dataset(t.path(), 3, 17);
+    let mut opts = PushOptions::new(ds.clone(), vec!["oracle-exclusive".into(), "random".into()]);
+    opts.queries_per_scene = Some(12);
+    let a = run_push(&opts).unwrap();
+    assert!(a.trials.len() > 40, "only {} trials", a.trials.len());
+    for r in &a.trials {
+        for v in [r.u_before, r.u_after, r.gain, r.finger_occlusion, r.others_into_view, r.fruit_displacement_mm, r.max_joint_deg, r.max_impulse] {
+            assert!(v.is_finite(), "non-finite value in {r:?}");
+        }
+    }
+    assert_eq!(a.failures, 0, "blow-ups: {:?}", a.trials.iter().filter_map(|t| t.failure.as_ref()).collect::<Vec<_>>());
+    let (oracle, random) = (&a.summary[0], &a.summary[1]);
+    let (go, gr) = (oracle.gain[0].unwrap().mean, random.gain[0].unwrap().mean);
+    assert!(go > gr, "oracle-exclusive gain@1 {go} not above random {gr}");
+    // gain@k never falls with k, and the sim-oracle bounds every ranker.
+    let sim = a.summary.last().unwrap();
+    for s in &a.summary {
+        let g: Vec<f64> = s.gain.iter().map(|m| m.unwrap().mean).collect();
+        assert!(g[0] <= g[1] + 1e-12 && g[1] <= g[2] + 1e-12, "{g:?}");
+        assert!(g[0] <= sim.gain[0].unwrap().mean + 1e-12);
+    }
+    assert!(sim.efficiency.unwrap().mean > 0.999);
+    // Same bytes with the binary, on one thread.
+    let out = t.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_sgdor"))
+        .args(["--threads", "1", "push", ds.to_str().unwrap(), "--ranker", "oracle-exclusive", "--ranker", "random", "--queries", "12", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("gain@1"));
+    let bytes = std::fs::read(out.join("trials.csv")).unwrap();
+    assert_eq!(bytes, trials_csv(&a.trials).unwrap(), "trials.csv differs between runs / thread counts");
+    for f in ["queries.csv", "summary.csv"] {
+        assert!(out.join(f).is_file());
+    }
+}
+
+#[test]
+fn bad_input_gives_one_line_errors() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = dataset(t.path(), 1, 3);
+    let out = t.path().join("out");
+    let (d, o) = (ds.to_str().unwrap(), out.to_str().unwrap());
+    let check = |args: &[&str], want: &str| {
+        let r = sgdor(args);
+        assert_eq!(r.status.code(), Some(2), "{args:?} should fail");
+        let e = String::from_utf8_lossy(&r.stderr).trim_end().to_string();
+        assert_eq!(e.lines().count(), 1, "{args:?}: not one line: {e}");
+        assert!(e.contains(want), "{args:?}: `{e}` lacks `{want}`");
+    };
+    // A URDF without the named tip link, and one whose tip is a mesh.
+    let finger = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/finger.urdf")).unwrap();
+    let urdf = t.path().join("finger.urdf");
+    std::fs::write(&urdf, &finger).unwrap();
+    check(&["push", d, "--ranker", "random", "--out", o, "--robot", urdf.to_str().unwrap(), "--tip-link", "nail"], "no link named `nail`");
+    let mesh = t.path().join("mesh.urdf");
+    std::fs::write(&mesh, finger.replace(r#"<capsule radius="0.008" length="0.02"/>"#, r#"<mesh filename="tip.stl"/>"#)).unwrap();
+    check(&["push", d, "--ranker", "random", "--out", o, "--robot", mesh.to_str().unwrap()], "unsupported tip geometry");
+    // A ranker that names no leaves for a query: a rankings CSV without the queries.
+    let csv = t.path().join("rank.csv");
+    std::fs::write(&csv, "scene,fruit,direction,leaf,score\n").unwrap();
+    check(&["push", d, "--ranker", &format!("csv:{}", csv.display()), "--out", o], "names no leaves");
+    // A scene without meshes.
+    std::fs::remove_file(ds.join("scenes/00000/meshes.ply")).unwrap();
+    check(&["push", d, "--ranker", "random", "--out", o], "meshes.ply");
+    assert!(!out.join("trials.csv").exists());
+}
+
+#[test]
+fn a_scene_whose_organs_have_no_faces_is_refused() {
+    let mut scene = one_leaf_scene();
+    scene.organs[3].mesh = Default::default();
+    let e = SimScene::build(&scene, &Robot::finger().unwrap(), &PhysicsOptions::default()).err().unwrap();
+    assert!(format!("{e:#}").contains("no mesh faces"), "{e:#}");
+}
