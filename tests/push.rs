@@ -118,6 +118,11 @@ fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {
     let d = f.frame.direction(k);
     let before = r.render(&sim, &sim.world, 2, d, None).unwrap();
     assert!((before.union() - f.union[k] as f64).abs() < 0.05, "settled U {} vs label {}", before.union(), f.union[k]);
+    // The finger is rendered as its own occluder, never as part of U.
+    let c = Vec3::from_array(f.frame.origin);
+    let over = r.render(&sim, &sim.world, 2, d, Some(robot.tip_pose(c + d * 0.2, robot.tip_rotation(-d)))).unwrap();
+    assert!(over.robot_share() > 0.02, "finger over the fruit covers {}", over.robot_share());
+    assert_eq!(over.union_px, before.union_px);
     let params = PushParams::default();
     let plan = plan_push(&r, &before, 2, d, 3, &robot, &params).expect("the leaf is in view");
     assert!(plan.sweep.dot(d).abs() < 1e-4, "the sweep lies in the view plane");

@@ -111,8 +111,12 @@ pub struct PushBench {
     pub scenes: u32,
     /// Pushes simulated and measured.
     pub trials: usize,
-    /// Trials that blew up.
+    /// Trials that blew up (or had an unreachable target).
     pub failures: usize,
+    /// Trials with a non-finite measured value.
+    pub non_finite: usize,
+    /// The blow-up reasons, one per failed trial.
+    pub failure_reasons: Vec<String>,
     /// Seconds in trials.
     pub trial_seconds: f64,
     /// Seconds loading, settling and planning.
@@ -129,7 +133,7 @@ impl std::fmt::Display for PushBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "push: {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups; settle displacement {:.3} mm",
+            "push: {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups{}; {} trials with a non-finite value; settle displacement {:.3} mm",
             self.trials,
             self.scenes,
             self.trial_seconds,
@@ -140,6 +144,8 @@ impl std::fmt::Display for PushBench {
             self.setup_seconds,
             self.setup_seconds / self.scenes.max(1) as f64,
             self.failures,
+            if self.failure_reasons.is_empty() { String::new() } else { format!(" ({})", self.failure_reasons.join("; ")) },
+            self.non_finite,
             self.settle_displacement * 1000.0
         )
     }
@@ -167,10 +173,20 @@ pub fn bench_push(args: &BenchPushArgs) -> Result<PushBench> {
     o.robot = args.robot.clone();
     let out = run_push(&o)?;
     let steps: usize = out.trials.iter().map(|t| t.steps).sum();
+    let non_finite = out
+        .trials
+        .iter()
+        .filter(|t| {
+            ![t.u_before, t.u_after, t.gain, t.finger_occlusion, t.others_into_view, t.fruit_displacement_mm, t.max_joint_deg, t.max_impulse].iter().all(|v| v.is_finite())
+        })
+        .count();
+    let failure_reasons = out.trials.iter().filter_map(|t| t.failure.as_ref().map(|f| format!("scene {} fruit {} k {} leaf {}: {f}", t.scene, t.fruit, t.direction, t.leaf))).collect();
     Ok(PushBench {
         scenes: args.scenes,
         trials: out.trials.len(),
         failures: out.failures,
+        non_finite,
+        failure_reasons,
         trial_seconds: out.trial_seconds,
         setup_seconds: out.setup_seconds,
         settle_displacement: out.settle.iter().map(|(_, r)| r.mean_displacement).sum::<f64>() / out.settle.len().max(1) as f64,

@@ -41,7 +41,7 @@ pub const MIN_BEST_GAIN: f64 = 0.01;
 /// Bootstrap resamples for the 95 % intervals.
 pub const BOOTSTRAP_RESAMPLES: usize = 2000;
 /// Bootstrap seed.
-pub const BOOTSTRAP_SEED: u64 = 0x5EED_0F_9054;
+pub const BOOTSTRAP_SEED: u64 = 0x005E_ED0F_9054;
 
 /// Settings of a push benchmark run.
 #[derive(Clone, Debug)]
@@ -325,6 +325,9 @@ fn prepare_scene(opts: &PushOptions, index: u32, rankers: &[Box<dyn Ranker>], ro
         let f = &labels.fruits[fi];
         if loaded.scene.organs.get(f.fruit as usize).map(|o| o.class) != Some(OrganClass::Fruit) {
             bail!("scene {index}: labels name fruit {} that the scene does not have", f.fruit);
+        }
+        if let Some(c) = f.candidates.iter().find(|c| loaded.scene.organs.get(c.leaf as usize).map(|o| o.class) != Some(OrganClass::Leaf)) {
+            bail!("scene {index}: labels name candidate leaf {} of fruit {} that the scene does not have", c.leaf, f.fruit);
         }
         let d = f.frame.direction(k);
         let candidates: Vec<Candidate> = f
