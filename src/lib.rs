@@ -13,5 +13,6 @@ pub mod occlusion;
 pub mod plant;
 pub mod rank;
 pub mod report;
+pub mod sim;
 pub mod sweep;
 pub mod util;
