@@ -12,6 +12,8 @@ rankers = ["oracle-mass", "silhouette", "random"]
 [plant.row]
 rows = 1
 stems_per_row = [2, 3]
+[push]
+queries_per_scene = 2
 [sweep]
 "plant.leaf.per_node" = [1, 2]
 "#;
@@ -53,7 +55,7 @@ fn resume_after_a_kill_gives_identical_outputs() {
     let clean = t.path().join("clean");
     sweep(&s, &clean, &[]);
     let names: Vec<String> = finals(&clean).into_iter().map(|f| f.0).collect();
-    for f in ["cells.csv", "eval.csv", "summary.csv", "ndcg3_by_ranker.png", "ndcg3_vs_plant_leaf_per_node.png", "scenario.toml"] {
+    for f in ["cells.csv", "eval.csv", "trials.csv", "queries.csv", "summary.csv", "ndcg3_by_ranker.png", "gain1_by_ranker.png", "gain1_vs_plant_leaf_per_node.png", "label_vs_gain.png", "scenario.toml"] {
         assert!(names.contains(&f.to_string()), "{f} missing: {names:?}");
     }
     // A real kill part-way, then a resume.
@@ -125,6 +127,8 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         ("empty", "[sweep]\n\"plant.row.rows\" = []\n", "plant.row.rows"),
         ("wrongtype", "[sweep]\n\"cloud.voxel_size\" = [\"fine\"]\n", "cloud.voxel_size"),
         ("badranker", "", "psychic"),
+        ("badpush", "[push]\ndistance = -0.05\n", "push.distance"),
+        ("badrobot", "robot = \"/no/such.urdf\"\n", "robot"),
         ("badshard", "", "--shard"),
     ] {
         let p = t.path().join(format!("{name}.toml"));

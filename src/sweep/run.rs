@@ -7,7 +7,8 @@ use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use crate::metrics::bootstrap_mean_ci95;
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::{eval_record, evaluate, EvalOptions, SplitChoice, EVAL_HEADER};
-use crate::report::plots::{bar_chart, line_chart, Estimate};
+use crate::report::plots::{bar_chart, line_chart, scatter, Estimate};
+use crate::sim::trials::{queries_csv, run_push, trials_csv};
 use crate::util::write_atomic;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -137,6 +138,12 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
     }
     write_atomic(&dir.join("eval.csv"), &eval_w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
     write_atomic(&dir.join("eval_queries.csv"), &q_w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)?;
+    if s.push.enabled {
+        let opts = s.push.options(ds.clone(), s.rankers.clone(), variants[0], s.robot.as_ref().map(PathBuf::from));
+        let p = run_push(&opts).with_context(|| format!("cell {}: push benchmark", cell.index))?;
+        write_atomic(&dir.join("trials.csv"), &trials_csv(&p.trials)?)?;
+        write_atomic(&dir.join("queries.csv"), &queries_csv(&p.queries)?)?;
+    }
     let marker = serde_json::json!({ "index": cell.index, "axes": axis_label(&cell.axes), "replicate": cell.replicate, "seed": cell.seed });
     write_atomic(&dir.join("cell.json"), serde_json::to_string_pretty(&marker)?.as_bytes())
 }
@@ -199,7 +206,10 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
         let dst = cell_dir(out, c.index);
         if src != dst {
             std::fs::create_dir_all(&dst).with_context(|| format!("{}: cannot create", dst.display()))?;
-            for f in ["eval.csv", "eval_queries.csv", "cell.json"] {
+            for f in ["eval.csv", "eval_queries.csv", "trials.csv", "queries.csv", "cell.json"] {
+                if !src.join(f).is_file() && f != "cell.json" && f.starts_with(|c| c == 't' || c == 'q') {
+                    continue;
+                }
                 let bytes = std::fs::read(src.join(f)).with_context(|| format!("{}: cannot read", src.join(f).display()))?;
                 write_atomic(&dst.join(f), &bytes)?;
             }
@@ -227,135 +237,212 @@ fn write_rows(path: &Path, header: &[String], rows: &[csv::StringRecord]) -> Res
     write_atomic(path, &w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?)
 }
 
-/// Per-query ranking metrics of one (ranker, variant), pooled over a group of cells.
+/// Per-query values of one ranker pooled over a group of cells.
 #[derive(Default)]
 struct Pool {
     cells: std::collections::BTreeSet<usize>,
     ndcg3: Vec<f64>,
     r1: Vec<f64>,
     r3: Vec<f64>,
+    gain: [Vec<f64>; 3],
+    efficiency: Vec<f64>,
+    success: Vec<f64>,
 }
 
 fn ci(values: &[f64], seed: u64, label: &str) -> Option<Estimate> {
     bootstrap_mean_ci95(values, 1000, seed).map(|m| Estimate { label: label.to_string(), mean: m.mean, lo: m.lo, hi: m.hi })
 }
 
-/// Writes `cells.csv`, `eval.csv`, `summary.csv` and the plots from the finished cells, in cell
-/// order; returns the summary as a terminal table.
+/// Reads a per-cell CSV with its header; `None` if the cell has no such file.
+fn read_table(path: &Path) -> Result<Option<(csv::StringRecord, Vec<csv::StringRecord>)>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let header = r.headers().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?.clone();
+    let rows = r.records().map(|x| x.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))).collect::<Result<_>>()?;
+    Ok(Some((header, rows)))
+}
+
+fn col(header: &csv::StringRecord, name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap_or(usize::MAX)
+}
+
+fn num(r: &csv::StringRecord, i: usize) -> Option<f64> {
+    r.get(i).and_then(|x| x.parse::<f64>().ok())
+}
+
+fn push_estimates(rec: &mut csv::StringRecord, vals: &[f64], seed: u64) {
+    match ci(vals, seed, "") {
+        Some(e) => {
+            for x in [e.mean, e.lo, e.hi] {
+                rec.push_field(&format!("{x:.6}"));
+            }
+        }
+        None => {
+            for _ in 0..3 {
+                rec.push_field("");
+            }
+        }
+    }
+}
+
+/// Writes `cells.csv`, `eval.csv`, `trials.csv`, `queries.csv`, `summary.csv` and the plots from
+/// the finished cells, in cell order; returns the summary as a terminal table.
 fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
     let axes = axis_names(cells);
-    let mut header = vec!["cell".to_string()];
-    header.extend(axes.iter().cloned());
-    header.push("replicate".into());
+    let mut prefix_header = vec!["cell".to_string()];
+    prefix_header.extend(axes.iter().cloned());
+    prefix_header.push("replicate".into());
+    let ground_truth = s.variants.first().cloned().unwrap_or_else(|| "zbuf".into());
     let mut cells_rows = Vec::new();
     let mut eval_rows = Vec::new();
-    // (ranker, variant, axis values) -> pooled queries; BTreeMap keeps the output order stable.
-    let mut pools: BTreeMap<(String, String, Vec<String>), Pool> = BTreeMap::new();
-    let mut by_ranker: BTreeMap<(String, String), Pool> = BTreeMap::new();
-    let ranker_order: Vec<String> = s.rankers.clone();
+    let mut trial_rows: Vec<csv::StringRecord> = Vec::new();
+    let mut query_rows: Vec<csv::StringRecord> = Vec::new();
+    let (mut trial_header, mut query_header) = (None, None);
+    let mut scatter_pts: [Vec<(f64, f64)>; 3] = Default::default();
+    // (ranker, axis values) → pooled queries; ordered output comes from sorting the keys below.
+    let mut pools: BTreeMap<(String, Vec<String>), Pool> = BTreeMap::new();
     for c in cells {
         let dir = cell_dir(out, c.index);
         let values: Vec<String> = c.axes.iter().map(|(_, v)| value_text(v)).collect();
-        let mut rec = csv::StringRecord::new();
-        rec.push_field(&c.index.to_string());
+        let mut prefix = csv::StringRecord::new();
+        prefix.push_field(&c.index.to_string());
         for v in &values {
-            rec.push_field(v);
+            prefix.push_field(v);
         }
-        rec.push_field(&c.replicate.to_string());
+        prefix.push_field(&c.replicate.to_string());
+        let mut rec = prefix.clone();
         rec.push_field(&c.seed.to_string());
         rec.push_field(&c.scenario.scenes.to_string());
         cells_rows.push(rec);
         eval_rows.extend(read_rows(&dir.join("eval.csv"))?);
         for q in read_rows(&dir.join("eval_queries.csv"))? {
-            let (ranker, variant) = (q.get(1).unwrap_or("").to_string(), q.get(2).unwrap_or("").to_string());
-            let num = |i: usize| q.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(f64::NAN);
-            for pool in [pools.entry((ranker.clone(), variant.clone(), values.clone())).or_default(), by_ranker.entry((ranker.clone(), variant.clone())).or_default()] {
-                pool.cells.insert(c.index);
-                pool.ndcg3.push(num(6));
-                pool.r1.push(num(7));
-                pool.r3.push(num(8));
+            if q.get(2) != Some(ground_truth.as_str()) {
+                continue;
             }
+            let pool = pools.entry((q.get(1).unwrap_or("").to_string(), values.clone())).or_default();
+            pool.cells.insert(c.index);
+            pool.ndcg3.push(num(&q, 6).unwrap_or(f64::NAN));
+            pool.r1.push(num(&q, 7).unwrap_or(f64::NAN));
+            pool.r3.push(num(&q, 8).unwrap_or(f64::NAN));
+        }
+        if let Some((h, rows)) = read_table(&dir.join("trials.csv"))? {
+            let (g, ex, ma, po) = (col(&h, "gain"), col(&h, "exclusive"), col(&h, "mass"), col(&h, "potential"));
+            for r in rows {
+                let gain = num(&r, g).unwrap_or(f64::NAN);
+                for (k, idx) in [ex, ma, po].into_iter().enumerate() {
+                    if let Some(x) = num(&r, idx) {
+                        scatter_pts[k].push((x, gain));
+                    }
+                }
+                let mut full = prefix.clone();
+                full.extend(r.iter());
+                trial_rows.push(full);
+            }
+            trial_header.get_or_insert(h);
+        }
+        if let Some((h, rows)) = read_table(&dir.join("queries.csv"))? {
+            let (rk, g1, g2, g3, eff, suc) = (col(&h, "ranker"), col(&h, "gain1"), col(&h, "gain2"), col(&h, "gain3"), col(&h, "efficiency"), col(&h, "success"));
+            for r in rows {
+                let pool = pools.entry((r.get(rk).unwrap_or("").to_string(), values.clone())).or_default();
+                pool.cells.insert(c.index);
+                for (k, idx) in [g1, g2, g3].into_iter().enumerate() {
+                    pool.gain[k].push(num(&r, idx).unwrap_or(f64::NAN));
+                }
+                if let Some(e) = num(&r, eff) {
+                    pool.efficiency.push(e);
+                }
+                pool.success.push(num(&r, suc).unwrap_or(f64::NAN));
+                let mut full = prefix.clone();
+                full.extend(r.iter());
+                query_rows.push(full);
+            }
+            query_header.get_or_insert(h);
         }
     }
-    let mut cells_header = header.clone();
-    cells_header.extend(["seed".to_string(), "scenes".to_string()]);
-    write_rows(&out.join("cells.csv"), &cells_header, &cells_rows)?;
-    let mut eval_header = header.clone();
-    eval_header.extend(EVAL_HEADER.iter().map(|h| h.to_string()));
-    write_rows(&out.join("eval.csv"), &eval_header, &eval_rows)?;
+    let with = |extra: &[&str]| -> Vec<String> { prefix_header.iter().cloned().chain(extra.iter().map(|x| x.to_string())).collect() };
+    write_rows(&out.join("cells.csv"), &with(&["seed", "scenes"]), &cells_rows)?;
+    write_rows(&out.join("eval.csv"), &with(&EVAL_HEADER), &eval_rows)?;
+    if let Some(h) = &trial_header {
+        write_rows(&out.join("trials.csv"), &with(&h.iter().collect::<Vec<_>>()), &trial_rows)?;
+    }
+    if let Some(h) = &query_header {
+        write_rows(&out.join("queries.csv"), &with(&h.iter().collect::<Vec<_>>()), &query_rows)?;
+    }
 
+    // Rankers in the scenario's order, the simulated oracle last.
+    let mut order: Vec<String> = s.rankers.clone();
+    order.push(crate::sim::trials::SIM_ORACLE.to_string());
+    let rank_pos = |r: &str| order.iter().position(|x| x == r).unwrap_or(usize::MAX);
+    let mut keys: Vec<&(String, Vec<String>)> = pools.keys().collect();
+    keys.sort_by_key(|k| (rank_pos(&k.0), k.1.clone()));
     let seed = s.seed;
-    let mut sum_header: Vec<String> = vec!["ranker".into(), "variant".into()];
+    let mut sum_header: Vec<String> = vec!["ranker".into()];
     sum_header.extend(axes.iter().cloned());
-    sum_header.extend(["cells", "queries", "ndcg3", "ndcg3_lo", "ndcg3_hi", "r1", "r1_lo", "r1_hi", "r3", "r3_lo", "r3_hi"].map(String::from));
+    sum_header.extend(
+        [
+            "cells", "push_queries", "gain1", "gain1_lo", "gain1_hi", "gain2", "gain2_lo", "gain2_hi", "gain3", "gain3_lo", "gain3_hi", "efficiency", "efficiency_lo",
+            "efficiency_hi", "success", "success_lo", "success_hi", "rank_queries", "ndcg3", "ndcg3_lo", "ndcg3_hi", "r1", "r1_lo", "r1_hi", "r3", "r3_lo", "r3_hi",
+        ]
+        .map(String::from),
+    );
     let mut sum_rows = Vec::new();
-    let rank_pos = |r: &str| ranker_order.iter().position(|x| x == r).unwrap_or(usize::MAX);
-    let mut keys: Vec<&(String, String, Vec<String>)> = pools.keys().collect();
-    keys.sort_by_key(|k| (rank_pos(&k.0), k.1.clone(), k.2.clone()));
+    let mut table = format!("{:<20} {:<24} {:>6} {:>22} {:>7} {:>7} {:>7} {:>7}\n", "ranker", "axes", "push q", "gain@1 [95% CI]", "effic.", "success", "NDCG@3", "R@1");
     for key in keys {
         let p = &pools[key];
         let mut rec = csv::StringRecord::new();
         rec.push_field(&key.0);
-        rec.push_field(&key.1);
-        for v in &key.2 {
+        for v in &key.1 {
             rec.push_field(v);
         }
         rec.push_field(&p.cells.len().to_string());
+        rec.push_field(&p.gain[0].len().to_string());
+        for vals in [&p.gain[0], &p.gain[1], &p.gain[2], &p.efficiency, &p.success] {
+            push_estimates(&mut rec, vals, seed);
+        }
         rec.push_field(&p.ndcg3.len().to_string());
         for vals in [&p.ndcg3, &p.r1, &p.r3] {
-            match ci(vals, seed, "") {
-                Some(e) => {
-                    rec.push_field(&format!("{:.6}", e.mean));
-                    rec.push_field(&format!("{:.6}", e.lo));
-                    rec.push_field(&format!("{:.6}", e.hi));
-                }
-                None => {
-                    for _ in 0..3 {
-                        rec.push_field("");
-                    }
-                }
-            }
+            push_estimates(&mut rec, vals, seed);
         }
+        let f = |v: &[f64]| ci(v, seed, "").map(|e| format!("{:.3}", e.mean)).unwrap_or_else(|| "-".into());
+        let g = ci(&p.gain[0], seed, "").map(|e| format!("{:.3} [{:.3}, {:.3}]", e.mean, e.lo, e.hi)).unwrap_or_else(|| "-".into());
+        let label = if axes.is_empty() { "-".to_string() } else { axes.iter().zip(&key.1).map(|(a, v)| format!("{}={v}", a.rsplit('.').next().unwrap_or(""))).collect::<Vec<_>>().join(" ") };
+        table += &format!("{:<20} {:<24} {:>6} {:>22} {:>7} {:>7} {:>7} {:>7}\n", key.0, label, p.gain[0].len(), g, f(&p.efficiency), f(&p.success), f(&p.ndcg3), f(&p.r1));
         sum_rows.push(rec);
     }
     write_rows(&out.join("summary.csv"), &sum_header, &sum_rows)?;
 
-    // Plots for the first (ground-truth) variant.
-    let variant = s.variants.first().cloned().unwrap_or_else(|| "zbuf".into());
-    let bars: Vec<Estimate> = ranker_order.iter().filter_map(|r| by_ranker.get(&(r.clone(), variant.clone())).and_then(|p| ci(&p.ndcg3, seed, r))).collect();
-    bar_chart(&out.join("ndcg3_by_ranker.png"), &format!("NDCG@3 per ranker ({variant}, 95 % intervals)"), "NDCG@3", &bars)?;
-    for (ai, axis) in axes.iter().enumerate() {
-        let mut ticks: Vec<String> = Vec::new();
-        for c in cells {
-            let t = value_text(&c.axes[ai].1);
-            if !ticks.contains(&t) {
-                ticks.push(t);
-            }
+    // Plots: pooled over every cell per ranker, then along each axis.
+    let pooled = |r: &str, pick: &dyn Fn(&Pool) -> &Vec<f64>, filter: &dyn Fn(&[String]) -> bool| -> Vec<f64> {
+        pools.iter().filter(|(k, _)| k.0 == r && filter(&k.1)).flat_map(|(_, p)| pick(p).iter().copied()).collect()
+    };
+    let metrics: [(&str, &str, &dyn Fn(&Pool) -> &Vec<f64>); 2] = [("gain1", "gain@1", &|p: &Pool| &p.gain[0]), ("ndcg3", "NDCG@3", &|p: &Pool| &p.ndcg3)];
+    for (file, name, pick) in metrics {
+        let bars: Vec<Estimate> = order.iter().filter_map(|r| ci(&pooled(r, pick, &|_| true), seed, r)).collect();
+        if bars.is_empty() {
+            continue;
         }
-        let series: Vec<(String, Vec<Option<Estimate>>)> = ranker_order
-            .iter()
-            .map(|r| {
-                let per_tick = ticks
-                    .iter()
-                    .map(|t| {
-                        let vals: Vec<f64> = pools.iter().filter(|(k, _)| k.0 == *r && k.1 == variant && k.2[ai] == *t).flat_map(|(_, p)| p.ndcg3.iter().copied()).collect();
-                        ci(&vals, seed, t)
-                    })
-                    .collect();
-                (r.clone(), per_tick)
-            })
-            .collect();
-        let file = format!("ndcg3_vs_{}.png", axis.replace(['.', '/'], "_"));
-        line_chart(&out.join(file), &format!("NDCG@3 against {axis} ({variant})"), axis, "NDCG@3", &ticks, &series)?;
+        bar_chart(&out.join(format!("{file}_by_ranker.png")), &format!("Mean {name} per ranker (95 % intervals)"), name, &bars)?;
+        for (ai, axis) in axes.iter().enumerate() {
+            let mut ticks: Vec<String> = Vec::new();
+            for c in cells {
+                let t = value_text(&c.axes[ai].1);
+                if !ticks.contains(&t) {
+                    ticks.push(t);
+                }
+            }
+            let series: Vec<(String, Vec<Option<Estimate>>)> = order
+                .iter()
+                .filter(|r| bars.iter().any(|b| &b.label == *r))
+                .map(|r| (r.clone(), ticks.iter().map(|t| ci(&pooled(r, pick, &|v: &[String]| v[ai] == *t), seed, t)).collect()))
+                .collect();
+            line_chart(&out.join(format!("{file}_vs_{}.png", axis.replace(['.', '/'], "_"))), &format!("{name} against {axis}"), axis, name, &ticks, &series)?;
+        }
     }
-
-    let mut table = format!("{:<22} {:<9} {:<28} {:>6} {:>8} {:>22} {:>7} {:>7}\n", "ranker", "variant", "axes", "cells", "queries", "NDCG@3 [95% CI]", "R@1", "R@3");
-    for r in &sum_rows {
-        let g = |i: usize| r.get(i).unwrap_or("");
-        let n = 2 + axes.len();
-        let label = if axes.is_empty() { "-".to_string() } else { (0..axes.len()).map(|i| format!("{}={}", axes[i].rsplit('.').next().unwrap_or(""), g(2 + i))).collect::<Vec<_>>().join(" ") };
-        let short = |i: usize| g(i).parse::<f64>().map(|x| format!("{x:.3}")).unwrap_or_else(|_| "-".into());
-        table += &format!("{:<22} {:<9} {:<28} {:>6} {:>8} {:>22} {:>7} {:>7}\n", g(0), g(1), label, g(n), g(n + 1), format!("{} [{}, {}]", short(n + 2), short(n + 3), short(n + 4)), short(n + 5), short(n + 8));
+    if !scatter_pts[0].is_empty() {
+        let groups: Vec<(String, Vec<(f64, f64)>)> = ["exclusive", "mass", "potential"].iter().zip(scatter_pts).map(|(n, p)| (n.to_string(), p)).collect();
+        scatter(&out.join("label_vs_gain.png"), "Labelled occlusion against simulated gain (every push)", "label", "simulated gain", &groups)?;
     }
     Ok(table)
 }

@@ -35,6 +35,58 @@ impl Default for EvalSettings {
     }
 }
 
+/// The push benchmark of each cell (`[push]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PushSettings {
+    /// Run the push benchmark in every cell.
+    pub enabled: bool,
+    /// Sweep length past the target point, metres.
+    pub distance: f64,
+    /// Sweep speed, m/s.
+    pub speed: f64,
+    /// Hold time before measuring, seconds.
+    pub hold: f64,
+    /// Queries need a labelled union of at least this.
+    pub min_union: f64,
+    /// At most this many queries per scene (evenly spaced over the eligible ones); 0 = all.
+    pub queries_per_scene: usize,
+    /// Name of the robot's tip link.
+    pub tip_link: String,
+}
+
+impl Default for PushSettings {
+    fn default() -> Self {
+        let p = crate::sim::PushParams::default();
+        Self {
+            enabled: true,
+            distance: p.push_distance as f64,
+            speed: p.speed as f64,
+            hold: p.hold as f64,
+            min_union: 0.3,
+            queries_per_scene: 10,
+            tip_link: crate::sim::robot::DEFAULT_TIP_LINK.to_string(),
+        }
+    }
+}
+
+impl PushSettings {
+    /// The push options for a dataset folder.
+    pub fn options(&self, dir: std::path::PathBuf, rankers: Vec<String>, variant: crate::occlusion::LabelVariant, robot: Option<std::path::PathBuf>) -> crate::sim::PushOptions {
+        let mut o = crate::sim::PushOptions::new(dir, rankers);
+        o.variant = variant;
+        o.min_union = self.min_union as f32;
+        o.queries_per_scene = (self.queries_per_scene > 0).then_some(self.queries_per_scene);
+        o.robot = robot;
+        o.tip_link = self.tip_link.clone();
+        o.push.push_distance = self.distance as f32;
+        o.push.speed = self.speed as f32;
+        o.push.hold = self.hold as f32;
+        o.progress = false;
+        o
+    }
+}
+
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,6 +121,12 @@ pub struct Scenario {
     /// Evaluation settings.
     #[serde(default)]
     pub eval: EvalSettings,
+    /// Push-benchmark settings.
+    #[serde(default)]
+    pub push: PushSettings,
+    /// Robot URDF for the pushes (default: the bundled robots/finger.urdf).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
     /// Sweep axes: dotted setting path → values. Empty: a single cell per seed.
     #[serde(default)]
     pub sweep: toml::Table,
@@ -89,6 +147,9 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
     // Expanding checks every axis path and value now, before any work starts; so does building
     // each ranker once (a csv: file is parsed, a model: checkpoint loaded).
     let cells = super::cells::expand_cells(&s).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    if let Some(r) = &s.robot {
+        crate::sim::Robot::load(Path::new(r), &s.push.tip_link).map_err(|e| anyhow::anyhow!("{name}: field `robot`: {e}"))?;
+    }
     let mut seen = std::collections::BTreeSet::new();
     for c in &cells {
         for r in &c.scenario.rankers {
@@ -125,6 +186,21 @@ impl Scenario {
             v.parse::<crate::occlusion::LabelVariant>().map_err(|e| anyhow::anyhow!("field `variants`: {e}"))?;
         }
         self.eval.split.parse::<crate::rank::eval::SplitChoice>().map_err(|e| anyhow::anyhow!("field `eval.split`: {e}"))?;
+        let p = &self.push;
+        let params = crate::sim::PushParams { push_distance: p.distance as f32, speed: p.speed as f32, hold: p.hold as f32, ..Default::default() };
+        if !(p.distance.is_finite() && p.distance > 0.0) {
+            bail!("field `push.distance`: {} must be a positive number of metres", p.distance);
+        }
+        if !(p.speed.is_finite() && p.speed > 0.0) {
+            bail!("field `push.speed`: {} must be positive", p.speed);
+        }
+        if !(p.hold.is_finite() && p.hold >= 0.0) {
+            bail!("field `push.hold`: {} must be non-negative", p.hold);
+        }
+        if !(p.min_union.is_finite() && (0.0..=1.0).contains(&p.min_union)) {
+            bail!("field `push.min_union`: {} is outside [0, 1]", p.min_union);
+        }
+        params.validate().map_err(|e| anyhow::anyhow!("field `push`: {e}"))?;
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
