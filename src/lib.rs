@@ -9,8 +9,12 @@ pub mod cloud;
 pub mod dataset;
 pub mod graph;
 pub mod metrics;
+#[cfg(feature = "learn")]
+pub mod model;
 pub mod occlusion;
 pub mod plant;
 pub mod rank;
 pub mod report;
+#[cfg(feature = "learn")]
+pub mod train;
 pub mod util;

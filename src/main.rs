@@ -101,6 +101,42 @@ enum Command {
         #[arg(long)]
         per_query: Option<PathBuf>,
     },
+    /// Train SG-DOR on a dataset (writes config.json, model.safetensors, history.csv into OUT).
+    #[cfg(feature = "learn")]
+    Train {
+        /// Dataset folder (with z-buffer labels).
+        dir: PathBuf,
+        /// paper or cpu.
+        #[arg(long, default_value = "cpu")]
+        preset: String,
+        /// Table II variant: M0 (full), B0, B1, A0–A8.
+        #[arg(long, default_value = "M0")]
+        variant: String,
+        /// Model folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Epochs (default: the preset's).
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Seed (default 0).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Continue the run in OUT.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// Infer the scene graph of a scene folder or an instance-segmented PLY.
+    #[cfg(feature = "learn")]
+    Predict {
+        /// Scene folder or PLY with x, y, z, instance (class optional).
+        input: PathBuf,
+        /// Model folder.
+        #[arg(long)]
+        model: PathBuf,
+        /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]
@@ -117,6 +153,18 @@ enum Command {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// SG-DOR: training ms/step (data pipeline included) and inference ms/scene.
+    #[cfg(feature = "learn")]
+    Train {
+        /// Dataset folder.
+        dir: PathBuf,
+        /// paper or cpu.
+        #[arg(long, default_value = "cpu")]
+        preset: String,
+        /// Timed steps.
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+    },
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
         /// Scenes to generate.
@@ -219,6 +267,28 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Label { scenes, rays, blades } } => {
             let r = sgdor::occlusion::bench::run(&sgdor::occlusion::bench::BenchOptions { scenes, rays, blades })?;
             println!("{r}");
+        }
+        #[cfg(feature = "learn")]
+        Command::Train { dir, preset, variant, out, epochs, seed, resume } => {
+            let mut cfg = sgdor::model::ModelConfig::preset(&preset)?.with_variant(&variant)?;
+            if let Some(e) = epochs {
+                cfg.train.epochs = e;
+            }
+            if let Some(s) = seed {
+                cfg.train.seed = s;
+            }
+            let r = sgdor::train::train(&sgdor::train::TrainOptions { dataset: dir, out: out.clone(), cfg, resume, progress: true, stop_after_epochs: None })?;
+            eprintln!("trained {} epochs ({} steps) in {:.0} s into {}", r.epochs, r.steps, r.seconds, out.display());
+        }
+        #[cfg(feature = "learn")]
+        Command::Predict { input, model, out } => {
+            let g = sgdor::model::predict::predict_to_file(&model, &input, &out)?;
+            eprintln!("wrote {} ({} nodes, {} attachments, {} fruits)", out.display(), g.nodes.len(), g.attachments.len(), g.fruits.len());
+        }
+        #[cfg(feature = "learn")]
+        Command::Bench { what: BenchCommand::Train { dir, preset, steps } } => {
+            let cfg = sgdor::model::ModelConfig::preset(&preset)?;
+            println!("{}", sgdor::train::bench(&dir, &cfg, steps)?);
         }
         Command::DefaultConfig => {
             print!("{}", toml::to_string(&GeneratorConfig::default())?);

@@ -1,11 +1,11 @@
 //! `sgdor eval`: ranking and union metrics of rankers on a dataset split, as CSV.
 
-use super::{parse_ranker, Ranker, Ranking, SceneInput};
+use super::{parse_ranker, GraphScores, Ranker, Ranking, SceneInput};
 use crate::dataset::scene_file::read_labels;
 use crate::dataset::manifest::read_manifest;
 use crate::dataset::{load_scene, scene_dir_name, Manifest};
 use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
-use crate::metrics::{evaluate_query, mass_at_k, occl_dir_f1, predicted_order, union_mae, RankedCandidate, RankingSummary};
+use crate::metrics::{edge_exist_f1, evaluate_query, mae_vec3, mass_at_k, occl_dir_f1, predicted_order, union_mae, RankedCandidate, RankingSummary};
 use crate::occlusion::{FruitLabels, LabelVariant, K};
 use crate::util::write_atomic;
 use anyhow::{bail, Context, Result};
@@ -151,6 +151,19 @@ pub fn summarize(ranker: &str, scenes: usize, results: &[QueryResult]) -> EvalRo
     }
 }
 
+/// Fills a row's Edge Exist F1 and MAE Δc / Δe from a learned ranker's graph scores.
+pub fn add_graph_metrics(row: &mut EvalRow, scores: &[GraphScores]) -> Result<()> {
+    let edges: Vec<(f64, bool)> = scores.iter().flat_map(|g| g.edges.iter().copied()).collect();
+    if !edges.is_empty() {
+        row.edge_f1 = Some(edge_exist_f1(&edges).f1);
+    }
+    let (po, to): (Vec<[f64; 3]>, Vec<[f64; 3]>) = scores.iter().flat_map(|g| g.offsets.iter().copied()).unzip();
+    row.mae_dc = mae_vec3(&po, &to)?;
+    let (pe, te): (Vec<[f64; 3]>, Vec<[f64; 3]>) = scores.iter().flat_map(|g| g.extents.iter().copied()).unzip();
+    row.mae_de = mae_vec3(&pe, &te)?;
+    Ok(())
+}
+
 /// Settings of one evaluation.
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
@@ -189,7 +202,7 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
         bail!("{}: the {:?} split is empty", opts.dir.display(), opts.split);
     }
     let bar = if opts.progress { ProgressBar::new(scenes.len() as u64) } else { ProgressBar::hidden() };
-    let per_scene: Vec<Vec<Vec<QueryResult>>> = scenes
+    let per_scene: Vec<Vec<(Vec<QueryResult>, Option<GraphScores>)>> = scenes
         .par_iter()
         .map(|&index| {
             let dir = opts.dir.join("scenes").join(scene_dir_name(index));
@@ -199,7 +212,7 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
             let input = SceneInput { index, loaded: &loaded, labels: &labels, nodes: &nodes };
             let mut out = Vec::with_capacity(rankers.len());
             for r in &rankers {
-                let ranking = r.rank_scene(&input).with_context(|| format!("ranker {}", r.name()))?;
+                let (ranking, graph) = r.rank_scene_graph(&input).with_context(|| format!("ranker {}", r.name()))?;
                 let mut qs = Vec::new();
                 for (f, per_k) in labels.fruits.iter().zip(&ranking) {
                     for (k, rk) in per_k.iter().enumerate().take(K) {
@@ -209,7 +222,7 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
                         qs.push(QueryResult::new(index, f, k, rk));
                     }
                 }
-                out.push(qs);
+                out.push((qs, graph));
             }
             bar.inc(1);
             Ok(out)
@@ -217,12 +230,19 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
     let mut queries: Vec<Vec<QueryResult>> = vec![Vec::new(); rankers.len()];
+    let mut graphs: Vec<Vec<GraphScores>> = vec![Vec::new(); rankers.len()];
     for scene in per_scene {
-        for (i, qs) in scene.into_iter().enumerate() {
+        for (i, (qs, g)) in scene.into_iter().enumerate() {
             queries[i].extend(qs);
+            graphs[i].extend(g);
         }
     }
-    let rows = rankers.iter().zip(&queries).map(|(r, qs)| summarize(r.name(), scenes.len(), qs)).collect();
+    let mut rows: Vec<EvalRow> = rankers.iter().zip(&queries).map(|(r, qs)| summarize(r.name(), scenes.len(), qs)).collect();
+    for (row, g) in rows.iter_mut().zip(&graphs) {
+        if !g.is_empty() {
+            add_graph_metrics(row, g)?;
+        }
+    }
     Ok(EvalOutput { rows, queries })
 }
 

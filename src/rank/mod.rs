@@ -49,12 +49,28 @@ pub struct Ranking {
 /// Rankings of a scene: `[fruit index in labels.fruits][direction k]`.
 pub type SceneRanking = Vec<[Ranking; K]>;
 
+/// Graph-level predictions of a learned ranker on one scene, for Edge Exist F1 and MAE Δc / Δe.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GraphScores {
+    /// Per directed candidate edge: (existence probability, whether its ends are attached).
+    pub edges: Vec<(f64, bool)>,
+    /// Per node: (predicted, true) centroid offset, metres.
+    pub offsets: Vec<([f64; 3], [f64; 3])>,
+    /// Per node: (predicted, true) extent, metres.
+    pub extents: Vec<([f64; 3], [f64; 3])>,
+}
+
 /// A leaf ranker.
 pub trait Ranker: Send + Sync {
     /// The name it was selected by (as given on the command line).
     fn name(&self) -> &str;
     /// Ranks every candidate of every fruit of a scene along every direction.
     fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking>;
+    /// As [`Ranker::rank_scene`], with graph-level predictions when the ranker makes them
+    /// (learned rankers); the default makes none.
+    fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
+        Ok((self.rank_scene(input)?, None))
+    }
     /// Checks the ranker against the dataset before any work (e.g. a CSV naming scenes that do
     /// not exist). `scenes` is the dataset's scene count.
     fn check(&self, _scenes: u32) -> Result<()> {
@@ -66,8 +82,15 @@ pub trait Ranker: Send + Sync {
 pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random", "nearest", "frontal", "silhouette"];
 
 /// Builds a ranker from its name: one of [`RANKER_NAMES`], `random:SEED`, `silhouette:N`
-/// (N points per instance), or `csv:PATH`.
+/// (N points per instance), `csv:PATH`, or `model:PATH` (a trained checkpoint folder; needs the
+/// `learn` feature).
 pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
+    if let Some(path) = name.strip_prefix("model:") {
+        #[cfg(feature = "learn")]
+        return Ok(Box::new(crate::model::ranker::ModelRanker::load(name, std::path::Path::new(path))?));
+        #[cfg(not(feature = "learn"))]
+        bail!("--ranker {name}: `{path}` needs the network, but this sgdor was built without the `learn` feature");
+    }
     if let Some(path) = name.strip_prefix("csv:") {
         return Ok(Box::new(csv_ranker::CsvRanker::load(name, std::path::Path::new(path))?));
     }
@@ -86,7 +109,7 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
         "nearest" => Box::new(baseline::NearestRanker),
         "frontal" => Box::new(baseline::FrontalRanker),
         "silhouette" => Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: None }),
-        _ => bail!("--ranker: unknown ranker `{name}`; valid: {}, random:SEED, silhouette:N, csv:PATH", RANKER_NAMES.join(", ")),
+        _ => bail!("--ranker: unknown ranker `{name}`; valid: {}, random:SEED, silhouette:N, csv:PATH, model:PATH", RANKER_NAMES.join(", ")),
     })
 }
 

@@ -1,0 +1,33 @@
+//! Stage 5: the SG-DOR network (paper §IV), on libtorch through `tch` (feature `learn`).
+//!
+//! * [`config`]: the full configuration, presets `paper` and `cpu`, Table II variants.
+//! * [`pointnet`]: PointNet++ MSG encoder; FPS and ball queries in Rust (rayon).
+//! * [`local_head`]: the local semantic head driving the type-aware candidate graph.
+//! * [`gine`]: the residual GINE backbone.
+//! * [`heads`]: node semantics, offsets, extents, edge existence and relation type.
+//! * [`attention`]: multi-head self-attention and the encoder layer.
+//! * [`occlusion`]: the direction-conditioned leaf-set attention module.
+//! * [`losses`]: the training objectives.
+//! * [`input`]: point sampling, augmentation and targets from a scene.
+//! * [`net`]: the network end to end.
+//! * [`checkpoint`]: safetensors weights + config JSON.
+//! * [`ranker`]: the `model:PATH` ranker; [`predict`]: `sgdor predict`'s scene graph.
+
+pub mod attention;
+pub mod checkpoint;
+pub mod config;
+pub mod gine;
+pub mod heads;
+pub mod input;
+pub mod local_head;
+pub mod losses;
+pub mod mlp;
+pub mod net;
+pub mod occlusion;
+pub mod pointnet;
+pub mod predict;
+pub mod ranker;
+
+pub use checkpoint::Model;
+pub use config::{ModelConfig, VARIANTS};
+pub use net::{Output, PreparedBatch, QueryMode, SgDor};

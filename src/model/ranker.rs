@@ -1,0 +1,105 @@
+//! The `model:PATH` ranker: a trained checkpoint scoring every candidate leaf of every fruit
+//! along every direction (rank logits r̂), with its union estimate û, and reporting graph-level
+//! predictions (edge existence, offsets, extents) for Edge Exist F1 and MAE Δc / Δe.
+//!
+//! Fruits and candidates come from the labels (they define the queries); fruit-local frames come
+//! from the network's own predicted classes and geometry.
+
+use super::checkpoint::Model;
+use super::input::{sample_points, source_from_scene, Augment, SceneSource};
+use super::losses::Stage;
+use super::net::{Output, PreparedBatch, QueryMode};
+use crate::occlusion::{SceneLabels, K};
+use crate::rank::{GraphScores, Ranker, Ranking, SceneInput, SceneRanking};
+use crate::util::derive_seed;
+use anyhow::{bail, Result};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use tch::{Device, Kind, Tensor};
+
+/// Seed stream of the (unaugmented) evaluation sampling; scene `n` uses `derive_seed(this, n)`.
+pub const EVAL_SAMPLING_SEED: u64 = 0x5eed_e7a1;
+
+/// A loaded checkpoint behind a lock (libtorch already uses every core per forward).
+pub struct ModelRanker {
+    name: String,
+    model: Mutex<Model>,
+}
+
+impl ModelRanker {
+    /// Loads `model:PATH`.
+    pub fn load(name: &str, path: &Path) -> Result<Self> {
+        let model = Model::load(path).map_err(|e| anyhow::anyhow!("--ranker {name}: {e:#}"))?;
+        Ok(Self { name: name.to_string(), model: Mutex::new(model) })
+    }
+}
+
+/// Runs the network on one scene source without gradients, in eval mode.
+pub fn infer(model: &Model, src: Arc<SceneSource>, mode: QueryMode) -> (PreparedBatch, Output) {
+    let cfg = &model.net.cfg;
+    let pts = sample_points(&src, cfg.encoder.points, Augment::NONE, derive_seed(EVAL_SAMPLING_SEED, src.index as u64));
+    let batch = PreparedBatch::new(cfg, vec![src], vec![pts]);
+    let out = tch::no_grad(|| model.net.forward(&batch, Stage::Full, mode, false));
+    (batch, out)
+}
+
+fn to_vec(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().flatten(0, -1)).unwrap_or_default()
+}
+
+/// Rankings (labels' fruit order) and graph scores of one scene from a forward pass.
+pub fn scene_results(model: &Model, labels: &SceneLabels, batch: &PreparedBatch, out: &Output) -> Result<(SceneRanking, GraphScores)> {
+    let src = &batch.scenes[0];
+    let Some(t) = &src.targets else { bail!("internal: scene without targets") };
+    let (Some(heads), Some(occl)) = (&out.heads, &out.occl) else { bail!("internal: forward stopped early") };
+    let l = out.max_leaves.max(1);
+    let rank = to_vec(&occl.rank_logits);
+    let union = to_vec(&occl.union_logits.sigmoid());
+    let mut rankings = Vec::with_capacity(labels.fruits.len());
+    for f in &labels.fruits {
+        let qi = out.queries[0].iter().position(|q| q.target.map(|ti| t.fruits[ti].fruit) == Some(f.fruit));
+        let per_k: [Ranking; K] = std::array::from_fn(|k| match qi {
+            Some(qi) => Ranking {
+                scores: (0..f.candidates.len())
+                    .map(|j| if out.queries[0][qi].leaves[j].is_some() { rank[(qi * K + k) * l + j] as f64 } else { f64::NAN })
+                    .collect(),
+                union: Some(union[qi * K + k] as f64),
+            },
+            // A labelled fruit with no points: nothing to rank from.
+            None => Ranking { scores: vec![f64::NAN; f.candidates.len()], union: Some(0.0) },
+        });
+        rankings.push(per_k);
+    }
+    let unit = model.net.cfg.loss.geom_unit;
+    let exist = to_vec(&heads.exist_logits.sigmoid());
+    let mut g = GraphScores::default();
+    for (e, p) in out.graphs[0].edges.iter().zip(&exist) {
+        g.edges.push((*p as f64, t.attach.contains_key(&(e.src, e.dst))));
+    }
+    let off = to_vec(&heads.offset);
+    let ext = to_vec(&heads.extent);
+    for i in 0..src.nodes.len() {
+        let p = |v: &[f32]| [v[3 * i] as f64 * unit, v[3 * i + 1] as f64 * unit, v[3 * i + 2] as f64 * unit];
+        g.offsets.push((p(&off), t.offset[i].map(|x| x as f64)));
+        g.extents.push((p(&ext), t.extent[i].map(|x| x as f64)));
+    }
+    Ok((rankings, g))
+}
+
+impl Ranker for ModelRanker {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        Ok(self.rank_scene_graph(input)?.0)
+    }
+
+    fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
+        let src = Arc::new(source_from_scene(input.index, input.loaded, Some(input.labels))?);
+        let model = self.model.lock().map_err(|_| anyhow::anyhow!("model lock poisoned"))?;
+        let (batch, out) = infer(&model, src, QueryMode::LabelsPredictedFrames);
+        let (r, g) = scene_results(&model, input.labels, &batch, &out)?;
+        Ok((r, Some(g)))
+    }
+}

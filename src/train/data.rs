@@ -1,0 +1,99 @@
+//! The data pipeline: scenes read once (in parallel), then per step a batch of scenes sampled
+//! with on-the-fly augmentation and indexed (FPS, ball queries) on a producer thread, so that the
+//! Rust-side work overlaps the previous step's libtorch work.
+
+use crate::dataset::manifest::read_manifest;
+use crate::dataset::scene_file::read_labels;
+use crate::dataset::{load_scene, scene_dir_name, Manifest};
+use crate::model::config::{ModelConfig, NUM_CLASSES};
+use crate::model::input::{sample_points, source_from_scene, Augment, SceneSource};
+use crate::model::net::PreparedBatch;
+use crate::occlusion::LabelVariant;
+use crate::util::derive_seed;
+use anyhow::{bail, Context, Result};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::mpsc::{sync_channel, Receiver};
+use std::sync::Arc;
+
+/// Reads the scenes `indices` of a dataset with their z-buffer labels, in parallel.
+pub fn load_sources(dir: &Path, manifest: &Manifest, indices: &[u32]) -> Result<Vec<Arc<SceneSource>>> {
+    if !manifest.labels {
+        // Labels may have been added later with `sgdor label DIR --variant zbuf`.
+        let first = indices.first().map(|&i| dir.join("scenes").join(scene_dir_name(i)).join(LabelVariant::Zbuf.file_name()));
+        if first.is_none_or(|p| !p.is_file()) {
+            bail!("{}: the dataset has no occlusion labels (generated with --no-labels); run `sgdor label {} --variant zbuf` first", dir.display(), dir.display());
+        }
+    }
+    indices
+        .par_iter()
+        .map(|&i| {
+            let sd = dir.join("scenes").join(scene_dir_name(i));
+            let loaded = load_scene(&sd)?;
+            let labels = read_labels(&sd, &loaded.file, LabelVariant::Zbuf)?;
+            Ok(Arc::new(source_from_scene(i, &loaded, Some(&labels)).with_context(|| format!("{}", sd.display()))?))
+        })
+        .collect()
+}
+
+/// Reads a dataset's manifest and its train and validation scenes.
+pub fn load_dataset(dir: &Path) -> Result<(Manifest, Vec<Arc<SceneSource>>, Vec<Arc<SceneSource>>)> {
+    let m = read_manifest(dir)?;
+    if m.split.train.is_empty() {
+        bail!("{}: the training split is empty", dir.display());
+    }
+    let train = load_sources(dir, &m, &m.split.train)?;
+    let val = load_sources(dir, &m, &m.split.val)?;
+    Ok((m, train, val))
+}
+
+/// Inverse-frequency class weights over the nodes of `scenes`, normalised to mean 1.
+pub fn class_weights(scenes: &[Arc<SceneSource>]) -> [f32; NUM_CLASSES] {
+    let mut n = [0usize; NUM_CLASSES];
+    for s in scenes {
+        if let Some(t) = &s.targets {
+            for &c in &t.class {
+                n[c as usize] += 1;
+            }
+        }
+    }
+    let total: usize = n.iter().sum();
+    let raw: Vec<f32> = n.iter().map(|&c| total as f32 / (NUM_CLASSES as f32 * c.max(1) as f32)).collect();
+    let mean = raw.iter().sum::<f32>() / NUM_CLASSES as f32;
+    std::array::from_fn(|i| raw[i] / mean)
+}
+
+/// Scene order of an epoch (seeded shuffle), cut into batches.
+pub fn epoch_batches(n: usize, batch: usize, seed: u64, epoch: usize) -> Vec<Vec<usize>> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(seed, epoch as u64)));
+    idx.chunks(batch.max(1)).map(|c| c.to_vec()).collect()
+}
+
+/// Sampling seed of scene `scene` in epoch `epoch`.
+pub fn sampling_seed(seed: u64, epoch: usize, scene: u32) -> u64 {
+    derive_seed(derive_seed(seed ^ 0xa5a5_0000, epoch as u64), scene as u64)
+}
+
+/// Prepares one batch: sampling, augmentation, FPS and ball queries.
+pub fn prepare(cfg: &ModelConfig, scenes: &[Arc<SceneSource>], members: &[usize], epoch: usize, aug: Augment) -> PreparedBatch {
+    let srcs: Vec<Arc<SceneSource>> = members.iter().map(|&i| scenes[i].clone()).collect();
+    let sampled = srcs.par_iter().map(|s| sample_points(s, cfg.encoder.points, aug, sampling_seed(cfg.train.seed, epoch, s.index))).collect();
+    PreparedBatch::new(cfg, srcs, sampled)
+}
+
+/// Starts a producer thread preparing `batches` of epoch `epoch` in order, two ahead.
+pub fn prefetch(cfg: ModelConfig, scenes: Vec<Arc<SceneSource>>, batches: Vec<Vec<usize>>, epoch: usize, aug: Augment) -> Receiver<PreparedBatch> {
+    let (tx, rx) = sync_channel(2);
+    std::thread::spawn(move || {
+        for b in batches {
+            if tx.send(prepare(&cfg, &scenes, &b, epoch, aug)).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}

@@ -1,0 +1,314 @@
+//! The SG-DOR network: shapes, gradients, overfitting one scene, checkpoints, determinism,
+//! resume, and bad input.
+#![cfg(feature = "learn")]
+
+use sgdor::dataset::{generate_dataset, load_scene, scene_dir_name, GenerateOptions, GeneratorConfig};
+use sgdor::model::checkpoint::{CONFIG_FILE, WEIGHTS_FILE};
+use sgdor::model::input::{sample_points, source_from_scene, Augment, SceneSource};
+use sgdor::model::losses::Stage;
+use sgdor::model::net::{PreparedBatch, QueryMode};
+use sgdor::model::{Model, ModelConfig};
+use sgdor::occlusion::K;
+use sgdor::train::optim::AdamW;
+use sgdor::train::{data, train, train_step, TrainOptions};
+use std::path::Path;
+use std::process::Command;
+use std::sync::Arc;
+
+fn dataset(dir: &Path, scenes: u32, labels: bool) {
+    let opts = GenerateOptions {
+        out: dir.to_path_buf(),
+        scenes,
+        seed: 11,
+        config: GeneratorConfig::default(),
+        val_fraction: 0.34,
+        force: false,
+        resume: false,
+        labels,
+        progress: false,
+    };
+    generate_dataset(&opts).unwrap();
+}
+
+fn source(dir: &Path, index: u32) -> Arc<SceneSource> {
+    let m = sgdor::dataset::manifest::read_manifest(dir).unwrap();
+    data::load_sources(dir, &m, &[index]).unwrap().remove(0)
+}
+
+/// The cpu preset with a lighter encoder, so that many steps stay fast in tests.
+fn test_config() -> ModelConfig {
+    let mut c = ModelConfig::cpu();
+    c.train.batch = 1;
+    c.train.val_scenes = 1;
+    c
+}
+
+fn batch(cfg: &ModelConfig, src: &Arc<SceneSource>, aug: Augment) -> PreparedBatch {
+    let pts = sample_points(src, cfg.encoder.points, aug, 5);
+    PreparedBatch::new(cfg, vec![src.clone()], vec![pts])
+}
+
+#[test]
+fn output_shapes_on_a_generated_scene() {
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    let cfg = test_config();
+    let model = Model::new(&cfg, 0).unwrap();
+    let b = batch(&cfg, &src, Augment::NONE);
+    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, false);
+    let n = src.nodes.len() as i64;
+    let e = out.graphs[0].edges.len() as i64;
+    let f = src.targets.as_ref().unwrap().fruits.len() as i64;
+    let l = out.max_leaves as i64;
+    assert!(n > 20 && e > n && f > 0 && l > 0);
+    assert_eq!(out.local_logits.size(), [n, 4]);
+    let h = out.heads.as_ref().unwrap();
+    assert_eq!(h.node_logits.size(), [n, 4]);
+    assert_eq!(h.offset.size(), [n, 3]);
+    assert_eq!(h.extent.size(), [n, 3]);
+    assert_eq!(h.exist_logits.size(), [e]);
+    assert_eq!(h.rel_logits.size(), [e, 3]);
+    let o = out.occl.as_ref().unwrap();
+    assert_eq!(o.union_logits.size(), [f, K as i64]);
+    assert_eq!(o.potential_logits.size(), [f, K as i64, l]);
+    assert_eq!(o.rank_logits.size(), [f, K as i64, l]);
+    assert_eq!(o.attention.size(), [f, K as i64, l]);
+    // Attention sums to 1 over real candidates of fruits that have any.
+    let sums = Vec::<f32>::try_from(o.attention.sum_dim_intlist([2].as_slice(), false, tch::Kind::Float).view([-1])).unwrap();
+    let fr = &src.targets.as_ref().unwrap().fruits;
+    for (i, fruit) in fr.iter().enumerate() {
+        let expect = if fruit.leaves.iter().any(|x| x.is_some()) { 1.0 } else { 0.0 };
+        for k in 0..K {
+            assert!((sums[i * K + k] - expect).abs() < 1e-4, "fruit {i} dir {k}: {}", sums[i * K + k]);
+        }
+    }
+    // Every variant builds and runs.
+    for (v, _) in sgdor::model::VARIANTS {
+        let c = test_config().with_variant(v).unwrap();
+        let m = Model::new(&c, 0).unwrap();
+        let o = m.net.forward(&batch(&c, &src, Augment::NONE), Stage::Full, QueryMode::Predicted, false);
+        assert_eq!(o.occl.unwrap().union_logits.size()[1], K as i64, "variant {v}");
+    }
+}
+
+#[test]
+fn one_full_step_gives_every_parameter_a_gradient() {
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    let cfg = test_config();
+    let model = Model::new(&cfg, 0).unwrap();
+    let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
+    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, true);
+    let tg = sgdor::train::targets::build_targets(&b, &out, &cfg, &[1.0; 4]).unwrap();
+    let losses = sgdor::train::targets::compute_losses(&out, &tg, &cfg, Stage::Full);
+    for (name, l) in sgdor::model::losses::LOSS_NAMES.iter().zip(losses.values()) {
+        assert!(l.double_value(&[]) > 0.0, "loss {name} is zero on a generated scene");
+    }
+    losses.total(&cfg.loss, Stage::Full).backward();
+    let mut missing = Vec::new();
+    for (name, v) in model.vs.variables() {
+        let g = v.grad();
+        if !g.defined() || g.abs().sum(tch::Kind::Double).double_value(&[]) == 0.0 {
+            missing.push(name);
+        }
+    }
+    missing.sort();
+    assert!(missing.is_empty(), "parameters without gradient: {missing:?}");
+}
+
+#[test]
+fn two_hundred_steps_overfit_one_scene() {
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    let cfg = test_config();
+    let model = Model::new(&cfg, 0).unwrap();
+    let mut opt = AdamW::new(&model.vs, cfg.train.betas, cfg.train.adam_eps, cfg.train.weight_decay);
+    let b = batch(&cfg, &src, Augment::NONE);
+    let w = data::class_weights(std::slice::from_ref(&src));
+    let (_, first) = train_step(&model, &mut opt, &b, Stage::Full, cfg.train.lr, &w).unwrap();
+    let mut last = first;
+    for _ in 1..200 {
+        last = train_step(&model, &mut opt, &b, Stage::Full, cfg.train.lr, &w).unwrap().1;
+    }
+    assert!(last < 0.2 * first, "loss {first} → {last}");
+}
+
+#[test]
+fn save_then_load_gives_identical_outputs_and_same_seed_identical_losses() {
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    let cfg = test_config();
+    let w = [1.0f32; 4];
+    let run = || {
+        let model = Model::new(&cfg, 3).unwrap();
+        let mut opt = AdamW::new(&model.vs, cfg.train.betas, cfg.train.adam_eps, cfg.train.weight_decay);
+        let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
+        let losses: Vec<f64> = (0..3).map(|_| train_step(&model, &mut opt, &b, Stage::Full, 1e-3, &w).unwrap().1).collect();
+        (model, losses)
+    };
+    let (model, a) = run();
+    let (_, b) = run();
+    assert_eq!(a, b, "same seed, different losses");
+    let dir = t.path().join("m");
+    model.save(&dir).unwrap();
+    let loaded = Model::load(&dir).unwrap();
+    let bt = batch(&cfg, &src, Augment::NONE);
+    let o1 = tch::no_grad(|| model.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false));
+    let o2 = tch::no_grad(|| loaded.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false));
+    let eq = |x: &tch::Tensor, y: &tch::Tensor| x.equal(y);
+    let (h1, h2) = (o1.heads.unwrap(), o2.heads.unwrap());
+    assert!(eq(&o1.local_logits, &o2.local_logits) && eq(&h1.exist_logits, &h2.exist_logits) && eq(&h1.offset, &h2.offset));
+    let (c1, c2) = (o1.occl.unwrap(), o2.occl.unwrap());
+    assert!(eq(&c1.rank_logits, &c2.rank_logits) && eq(&c1.union_logits, &c2.union_logits));
+}
+
+#[test]
+fn training_folder_rules_and_eval_uses_the_model() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    dataset(&ds, 3, true);
+    let mut cfg = test_config();
+    cfg.train.epochs = 3;
+    cfg.train.geom_from = 1;
+    cfg.train.full_from = 2;
+    let opts = |out: &Path, cfg: &ModelConfig, resume| TrainOptions { dataset: ds.clone(), out: out.to_path_buf(), cfg: cfg.clone(), resume, progress: false, stop_after_epochs: None };
+    let full = t.path().join("full");
+    train(&opts(&full, &cfg, false)).unwrap();
+    let h = std::fs::read_to_string(full.join("history.csv")).unwrap();
+    assert_eq!(h.lines().count(), 4, "{h}");
+    // Resuming a finished run does nothing and keeps the weights.
+    let before = std::fs::read(full.join(WEIGHTS_FILE)).unwrap();
+    train(&opts(&full, &cfg, true)).unwrap();
+    assert_eq!(before, std::fs::read(full.join(WEIGHTS_FILE)).unwrap());
+    let part = full.clone();
+    // Resuming with another configuration is refused.
+    let mut other = cfg.clone();
+    other.gnn_hidden = 64;
+    let e = train(&opts(&part, &other, true)).unwrap_err().to_string();
+    assert!(e.contains("different configuration"), "{e}");
+    // Training into a used folder without --resume is refused.
+    assert!(train(&opts(&full, &cfg, false)).unwrap_err().to_string().contains("--resume"));
+    // The model ranker fills the graph metrics.
+    let eval = sgdor::rank::eval::evaluate(&sgdor::rank::eval::EvalOptions {
+        dir: ds.clone(),
+        rankers: vec![format!("model:{}", full.display())],
+        split: sgdor::rank::eval::SplitChoice::All,
+        variant: sgdor::occlusion::LabelVariant::Zbuf,
+        progress: false,
+    })
+    .unwrap();
+    let row = &eval.rows[0];
+    assert!(row.ndcg3.is_some() && row.occl_dir_f1.is_some() && row.edge_f1.is_some() && row.mae_dc.is_some() && row.mae_de.is_some(), "{row:?}");
+}
+
+#[test]
+fn resume_from_an_interrupted_run_matches_the_uninterrupted_one() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    dataset(&ds, 3, true);
+    let mut cfg = test_config();
+    cfg.train.epochs = 3;
+    cfg.train.geom_from = 1;
+    cfg.train.full_from = 2;
+    let opts = |out: &Path, resume, stop| TrainOptions { dataset: ds.clone(), out: out.to_path_buf(), cfg: cfg.clone(), resume, progress: false, stop_after_epochs: stop };
+    let full = t.path().join("full");
+    train(&opts(&full, false, None)).unwrap();
+    // A run interrupted after epoch 2 (same schedule, T_max = 3), then resumed.
+    let part = t.path().join("part");
+    train(&opts(&part, false, Some(2))).unwrap();
+    let st = std::fs::read_to_string(part.join("state.json")).unwrap();
+    assert!(st.contains("\"epochs_done\": 2"), "{st}");
+    train(&opts(&part, true, None)).unwrap();
+    assert_eq!(std::fs::read(full.join(WEIGHTS_FILE)).unwrap(), std::fs::read(part.join(WEIGHTS_FILE)).unwrap(), "weights differ after resume");
+    assert_eq!(std::fs::read(full.join("optim.safetensors")).unwrap(), std::fs::read(part.join("optim.safetensors")).unwrap());
+    let strip = |s: String| s.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 4).map(|(_, x)| x.to_string()).collect::<Vec<_>>().join(",")).collect::<Vec<_>>();
+    assert_eq!(strip(std::fs::read_to_string(full.join("history.csv")).unwrap()), strip(std::fs::read_to_string(part.join("history.csv")).unwrap()));
+}
+
+fn sgdor_cli(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().unwrap()
+}
+
+fn one_line_error(o: &std::process::Output, needle: &str) {
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "not one line: {e}");
+    assert!(e.contains(needle), "`{needle}` not in: {e}");
+}
+
+#[test]
+fn bad_checkpoints_and_unlabelled_datasets_give_one_line_errors() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    dataset(&ds, 1, true);
+    let scene = ds.join("scenes").join(scene_dir_name(0));
+    let out = t.path().join("g.json");
+    let (s, o) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    // Missing checkpoint.
+    let r = sgdor_cli(&["predict", s, "--model", t.path().join("none").to_str().unwrap(), "--out", o]);
+    one_line_error(&r, "no such model folder");
+    // A valid checkpoint predicts.
+    let m = t.path().join("m");
+    Model::new(&test_config(), 0).unwrap().save(&m).unwrap();
+    let r = sgdor_cli(&["predict", s, "--model", m.to_str().unwrap(), "--out", o]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let g: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(g["nodes"].as_array().unwrap().len(), load_scene(&scene).unwrap().file.organs.len());
+    // Corrupt weights.
+    let bad = t.path().join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::copy(m.join(CONFIG_FILE), bad.join(CONFIG_FILE)).unwrap();
+    std::fs::write(bad.join(WEIGHTS_FILE), b"not a safetensors file at all").unwrap();
+    one_line_error(&sgdor_cli(&["predict", s, "--model", bad.to_str().unwrap(), "--out", o]), "not a valid safetensors file");
+    // Config that does not match the weights (other width), and one this version cannot read.
+    let text = std::fs::read_to_string(m.join(CONFIG_FILE)).unwrap();
+    std::fs::write(bad.join(CONFIG_FILE), text.replace("\"gnn_hidden\": 128", "\"gnn_hidden\": 64")).unwrap();
+    std::fs::copy(m.join(WEIGHTS_FILE), bad.join(WEIGHTS_FILE)).unwrap();
+    one_line_error(&sgdor_cli(&["predict", s, "--model", bad.to_str().unwrap(), "--out", o]), "does not match its config.json");
+    std::fs::write(bad.join(CONFIG_FILE), text.replace("\"gnn_layers\"", "\"gnn_depth\"")).unwrap();
+    one_line_error(&sgdor_cli(&["predict", s, "--model", bad.to_str().unwrap(), "--out", o]), "does not match this version");
+    // As a ranker too.
+    let ev = t.path().join("e.csv");
+    one_line_error(&sgdor_cli(&["eval", ds.to_str().unwrap(), "--ranker", &format!("model:{}", bad.display()), "--out", ev.to_str().unwrap()]), "--ranker model:");
+    // A dataset without labels.
+    let nl = t.path().join("nl");
+    dataset(&nl, 1, false);
+    one_line_error(&sgdor_cli(&["train", nl.to_str().unwrap(), "--out", t.path().join("x").to_str().unwrap()]), "no occlusion labels");
+    // Unknown preset / variant.
+    one_line_error(&sgdor_cli(&["train", ds.to_str().unwrap(), "--preset", "gpu", "--out", t.path().join("y").to_str().unwrap()]), "unknown preset");
+    one_line_error(&sgdor_cli(&["train", ds.to_str().unwrap(), "--variant", "A9", "--out", t.path().join("y").to_str().unwrap()]), "unknown variant");
+}
+
+#[test]
+fn predict_reads_a_robot_ply_without_classes() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    dataset(&ds, 1, true);
+    let loaded = load_scene(&ds.join("scenes").join(scene_dir_name(0))).unwrap();
+    // A robot's cloud: x, y, z, instance only, instances interleaved.
+    let mut ply = String::from("ply\nformat ascii 1.0\nelement vertex ");
+    let n = loaded.cloud.len();
+    ply += &format!("{n}\nproperty float x\nproperty float y\nproperty float z\nproperty int instance\nend_header\n");
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&i| (i % 7, i));
+    for i in order {
+        let p = loaded.cloud.points[i];
+        ply += &format!("{} {} {} {}\n", p[0], p[1], p[2], loaded.cloud.instance[i]);
+    }
+    let path = t.path().join("robot.ply");
+    std::fs::write(&path, ply).unwrap();
+    let m = t.path().join("m");
+    Model::new(&test_config(), 0).unwrap().save(&m).unwrap();
+    let model = Model::load(&m).unwrap();
+    let g = sgdor::model::predict::predict(&model, &path).unwrap();
+    assert_eq!(g.nodes.len(), loaded.file.organs.len());
+    for f in &g.fruits {
+        assert_eq!(f.directions.len(), K);
+    }
+    let src = source_from_scene(0, &loaded, None).unwrap();
+    assert_eq!(src.nodes.len(), g.nodes.len());
+}
