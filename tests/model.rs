@@ -9,18 +9,27 @@ use sgdor::model::losses::Stage;
 use sgdor::model::net::{PreparedBatch, QueryMode};
 use sgdor::model::{Model, ModelConfig};
 use sgdor::occlusion::K;
+use sgdor::plant::config::CountSpan;
 use sgdor::train::optim::AdamW;
 use sgdor::train::{data, train, train_step, TrainOptions};
 use std::path::Path;
 use std::process::Command;
 use std::sync::Arc;
 
+/// Small rows (one row of two stems, ~40 organs) keep many training steps fast.
+fn small_rows() -> GeneratorConfig {
+    let mut c = GeneratorConfig::default();
+    c.plant.row.rows = CountSpan(1, 1);
+    c.plant.row.stems_per_row = CountSpan(2, 2);
+    c
+}
+
 fn dataset(dir: &Path, scenes: u32, labels: bool) {
     let opts = GenerateOptions {
         out: dir.to_path_buf(),
         scenes,
         seed: 11,
-        config: GeneratorConfig::default(),
+        config: small_rows(),
         val_fraction: 0.34,
         force: false,
         resume: false,
@@ -61,7 +70,7 @@ fn output_shapes_on_a_generated_scene() {
     let e = out.graphs[0].edges.len() as i64;
     let f = src.targets.as_ref().unwrap().fruits.len() as i64;
     let l = out.max_leaves as i64;
-    assert!(n > 20 && e > n && f > 0 && l > 0);
+    assert!(n > 15 && e > n && f > 0 && l > 0, "{n} nodes, {e} edges, {f} fruits, {l} leaves");
     assert_eq!(out.local_logits.size(), [n, 4]);
     let h = out.heads.as_ref().unwrap();
     assert_eq!(h.node_logits.size(), [n, 4]);

@@ -319,11 +319,26 @@ pub fn per_query_csv(rankers: &[EvalRow], queries: &[Vec<QueryResult>]) -> Resul
 /// A fixed-width table of the metrics rows for the terminal.
 pub fn eval_table(rows: &[EvalRow]) -> String {
     let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
-    let mut s = format!("{:<22} {:>7} {:>6} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "ranker", "queries", "NDCG@3", "R@1", "R@3", "Mass@K", "MAE lo", "MAE mid", "MAE hi", "DirF1");
+    let mut s = format!(
+        "{:<22} {:>7} {:>6} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} {:>6}\n",
+        "ranker", "queries", "NDCG@3", "R@1", "R@3", "Mass@K", "MAE lo", "MAE mid", "MAE hi", "DirF1", "EdgeF1", "MAEΔc", "MAEΔe"
+    );
     for r in rows {
         s += &format!(
-            "{:<22} {:>7} {:>6} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7}\n",
-            r.ranker, r.queries, f(r.ndcg3), f(r.r1), f(r.r3), f(r.mass_at_k3), f(r.mae_low), f(r.mae_mid), f(r.mae_high), f(r.occl_dir_f1)
+            "{:<22} {:>7} {:>6} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} {:>6}\n",
+            r.ranker,
+            r.queries,
+            f(r.ndcg3),
+            f(r.r1),
+            f(r.r3),
+            f(r.mass_at_k3),
+            f(r.mae_low),
+            f(r.mae_mid),
+            f(r.mae_high),
+            f(r.occl_dir_f1),
+            f(r.edge_f1),
+            f(r.mae_dc),
+            f(r.mae_de)
         );
     }
     s
