@@ -146,6 +146,9 @@ enum Command {
         /// Seed (default 0).
         #[arg(long)]
         seed: Option<u64>,
+        /// Training jitter σ in metres (default: the preset's 0.002; Table III uses 0.004).
+        #[arg(long)]
+        jitter: Option<f64>,
         /// Continue the run in OUT.
         #[arg(long)]
         resume: bool,
@@ -159,6 +162,20 @@ enum Command {
         #[arg(long)]
         model: PathBuf,
         /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The paper's tables (II, III, IV) from a sweep that trained models, as CSV and Markdown.
+    Report {
+        /// Sweep output folder.
+        sweep: PathBuf,
+        /// 2 (baselines and ablations), 3 (jitter stress test) or 4 (ground-truth variants).
+        #[arg(long)]
+        table: String,
+        /// Ranker whose rows make the table.
+        #[arg(long, default_value = "model:cell")]
+        ranker: String,
+        /// Output CSV (a Markdown copy is written beside it as .md).
         #[arg(long)]
         out: PathBuf,
     },
@@ -291,6 +308,11 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", r.table);
             eprintln!("merged {} cells into {}", r.total, r.out.display());
         }
+        Command::Report { sweep, table, ranker, out } => {
+            let t = sgdor::report::tables::paper_table(&sweep, table.parse()?, &ranker)?;
+            sgdor::report::tables::write_table(&t, &out)?;
+            print!("{}", t.markdown());
+        }
         Command::Label { dir, variant } => {
             let variant: LabelVariant = variant.parse().map_err(|e| anyhow::anyhow!("--variant: {e}"))?;
             let t = std::time::Instant::now();
@@ -325,13 +347,16 @@ fn run(cli: Cli) -> Result<()> {
         Command::Push(args) => sgdor::sim::cli::push_command(&args)?,
         Command::Bench { what: BenchCommand::Push(args) } => println!("{}", sgdor::sim::cli::bench_push(&args)?),
         #[cfg(feature = "learn")]
-        Command::Train { dir, preset, variant, out, epochs, seed, resume } => {
+        Command::Train { dir, preset, variant, out, epochs, seed, jitter, resume } => {
             let mut cfg = sgdor::model::ModelConfig::preset(&preset)?.with_variant(&variant)?;
             if let Some(e) = epochs {
                 cfg.train.epochs = e;
             }
             if let Some(s) = seed {
                 cfg.train.seed = s;
+            }
+            if let Some(j) = jitter {
+                cfg.train.jitter = j;
             }
             let r = sgdor::train::train(&sgdor::train::TrainOptions { dataset: dir, out: out.clone(), cfg, resume, progress: true, stop_after_epochs: None })?;
             eprintln!("trained {} epochs ({} steps) in {:.0} s into {}", r.epochs, r.steps, r.seconds, out.display());

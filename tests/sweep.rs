@@ -147,3 +147,30 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         assert!(!out.exists(), "{name}: output folder created");
     }
 }
+
+#[cfg(feature = "learn")]
+#[test]
+fn training_sweep_evaluates_its_models_and_reports_table_ii() {
+    let t = tempfile::tempdir().unwrap();
+    let s = t.path().join("tr.toml");
+    std::fs::write(
+        &s,
+        "name = \"tr\"\nseed = 1\nscenes = 3\nval_fraction = 0.34\nrankers = [\"silhouette\"]\n[plant.row]\nrows = 1\nstems_per_row = 2\n[push]\nenabled = false\n[train]\nenabled = true\nepochs = 1\n[sweep]\n\"train.variant\" = [\"M0\", \"B0\"]\n",
+    )
+    .unwrap();
+    let out = t.path().join("out");
+    sweep(&s, &out, &[]);
+    let eval = std::fs::read_to_string(out.join("eval.csv")).unwrap();
+    assert_eq!(eval.lines().filter(|l| l.contains(",model:cell,")).count(), 2, "{eval}");
+    assert!(out.join("cells/0001/model/model.safetensors").is_file());
+    let table = t.path().join("t2.csv");
+    let o = sgdor(&["report", out.to_str().unwrap(), "--table", "2", "--out", table.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&table).unwrap();
+    assert!(text.lines().nth(1).unwrap().starts_with("B0,") && text.lines().nth(2).unwrap().starts_with("M0,"), "{text}");
+    // A rerun finds both cells finished (training included) and rewrites identical tables.
+    let before = std::fs::read(out.join("eval.csv")).unwrap();
+    let o = sweep(&s, &out, &[]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0 cells run, 2 already finished"));
+    assert_eq!(before, std::fs::read(out.join("eval.csv")).unwrap());
+}

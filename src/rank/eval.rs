@@ -192,9 +192,18 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
     if opts.rankers.is_empty() {
         bail!("--ranker: name at least one ranker");
     }
-    let manifest = read_manifest(&opts.dir)?;
     let rankers: Vec<Box<dyn Ranker>> = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<_>>()?;
-    for r in &rankers {
+    evaluate_rankers(opts, &rankers)
+}
+
+/// As [`evaluate`], with rankers already built (`opts.rankers` is ignored); the sweep uses it for
+/// models it trained itself.
+pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Result<EvalOutput> {
+    if rankers.is_empty() {
+        bail!("--ranker: name at least one ranker");
+    }
+    let manifest = read_manifest(&opts.dir)?;
+    for r in rankers {
         r.check(manifest.scenes)?;
     }
     let scenes = split_indices(&manifest, opts.split);
@@ -211,7 +220,7 @@ pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
             let nodes = nodes_from_cloud(&loaded.cloud, &ground_truth_class);
             let input = SceneInput { index, loaded: &loaded, labels: &labels, nodes: &nodes };
             let mut out = Vec::with_capacity(rankers.len());
-            for r in &rankers {
+            for r in rankers {
                 let (ranking, graph) = r.rank_scene_graph(&input).with_context(|| format!("ranker {}", r.name()))?;
                 let mut qs = Vec::new();
                 for (f, per_k) in labels.fruits.iter().zip(&ranking) {

@@ -6,7 +6,7 @@ use crate::dataset::label::label_dataset;
 use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use crate::metrics::bootstrap_mean_ci95;
 use crate::occlusion::LabelVariant;
-use crate::rank::eval::{eval_record, evaluate, EvalOptions, SplitChoice, EVAL_HEADER};
+use crate::rank::eval::{eval_record, evaluate_rankers, EvalOptions, SplitChoice, EVAL_HEADER};
 use crate::report::plots::{bar_chart, line_chart, scatter, Estimate};
 use crate::sim::trials::{queries_csv, run_push, trials_csv};
 use crate::util::write_atomic;
@@ -83,6 +83,20 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
+/// Trains (or resumes training) the cell's model and loads it as the ranker `model:cell`.
+#[cfg(feature = "learn")]
+fn train_cell_model(s: &Scenario, ds: &Path, out: &Path) -> Result<Box<dyn crate::rank::Ranker>> {
+    let cfg = s.train.model_config()?;
+    let resume = out.join(crate::train::STATE_FILE).is_file();
+    crate::train::train(&crate::train::TrainOptions { dataset: ds.to_path_buf(), out: out.to_path_buf(), cfg, resume, progress: false, stop_after_epochs: None })?;
+    Ok(Box::new(crate::model::ranker::ModelRanker::load("model:cell", out)?))
+}
+
+#[cfg(not(feature = "learn"))]
+fn train_cell_model(_s: &Scenario, _ds: &Path, _out: &Path) -> Result<Box<dyn crate::rank::Ranker>> {
+    bail!("this build has no `learn` feature (libtorch); rebuild with default features")
+}
+
 /// Generates, labels and evaluates one cell; writes its CSVs, then `cell.json` last.
 fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
     let s = &cell.scenario;
@@ -108,13 +122,17 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         w.extend(cell.axes.iter().map(|(_, v)| value_text(v)));
         w.push(cell.replicate.to_string());
     };
+    let mut rankers: Vec<Box<dyn crate::rank::Ranker>> = s.rankers.iter().map(|n| crate::rank::parse_ranker(n)).collect::<Result<_>>()?;
+    if s.train.enabled {
+        rankers.push(train_cell_model(s, &ds, &dir.join("model")).with_context(|| format!("cell {}: training", cell.index))?);
+    }
     let mut eval_w = csv::Writer::from_writer(Vec::new());
     let mut q_w = csv::Writer::from_writer(Vec::new());
     for &v in &variants {
         if v != LabelVariant::Zbuf {
             label_dataset(&ds, v, false).with_context(|| format!("cell {}", cell.index))?;
         }
-        let r = evaluate(&EvalOptions { dir: ds.clone(), rankers: s.rankers.clone(), split, variant: v, progress: false }).with_context(|| format!("cell {}", cell.index))?;
+        let r = evaluate_rankers(&EvalOptions { dir: ds.clone(), rankers: Vec::new(), split, variant: v, progress: false }, &rankers).with_context(|| format!("cell {}", cell.index))?;
         for (row, queries) in r.rows.iter().zip(&r.queries) {
             let mut rec = Vec::new();
             prefix(&mut rec);
@@ -166,6 +184,15 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     let bar = if opts.progress { ProgressBar::new(todo.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(ProgressStyle::with_template("sweep [{bar:40}] {pos}/{len} cells eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
     let work = || -> Result<()> {
+        if scenario.train.enabled {
+            // Training blocks on its own prefetch thread, which needs rayon's pool: run such cells
+            // one after another from outside the pool (each training uses every core anyway).
+            for c in &todo {
+                run_cell(c, &out)?;
+                bar.inc(1);
+            }
+            return Ok(());
+        }
         todo.par_iter().try_for_each(|c| {
             let r = run_cell(c, &out);
             bar.inc(1);
@@ -174,8 +201,8 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     };
     match opts.jobs {
         Some(0) => bail!("--jobs: must be at least 1"),
-        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(work)?,
-        None => work()?,
+        Some(n) if !scenario.train.enabled => rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(work)?,
+        _ => work()?,
     }
     bar.finish_and_clear();
     let complete = cells.iter().all(|c| cell_done(&out, c.index));

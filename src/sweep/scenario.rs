@@ -87,6 +87,29 @@ impl PushSettings {
     }
 }
 
+/// Training a model in every cell (`[train]`): the cell's dataset trains SG-DOR, and the model is
+/// evaluated as the ranker `model:cell` beside the scenario's rankers (not pushed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainSettings {
+    /// Train a model in every cell.
+    pub enabled: bool,
+    /// `cpu` or `paper`.
+    pub preset: String,
+    /// Table II key: M0, B0, B1, A0–A8.
+    pub variant: String,
+    /// Epochs (0: the preset's).
+    pub epochs: usize,
+    /// Training jitter σ, metres (negative: the preset's, 2 mm).
+    pub jitter: f64,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: 0, jitter: -1.0 }
+    }
+}
+
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -124,6 +147,9 @@ pub struct Scenario {
     /// Push-benchmark settings.
     #[serde(default)]
     pub push: PushSettings,
+    /// Per-cell training of SG-DOR.
+    #[serde(default)]
+    pub train: TrainSettings,
     /// Robot URDF for the pushes (default: the bundled robots/finger.urdf).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<String>,
@@ -159,6 +185,28 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
         }
     }
     Ok(s)
+}
+
+impl TrainSettings {
+    /// The network configuration these settings select.
+    #[cfg(feature = "learn")]
+    pub fn model_config(&self) -> Result<crate::model::ModelConfig> {
+        let mut cfg = crate::model::ModelConfig::preset(&self.preset)?.with_variant(&self.variant)?;
+        if self.epochs > 0 {
+            cfg.train.epochs = self.epochs;
+        }
+        if self.jitter >= 0.0 {
+            cfg.train.jitter = self.jitter;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Without the `learn` feature no model can be trained.
+    #[cfg(not(feature = "learn"))]
+    pub fn model_config(&self) -> Result<()> {
+        bail!("this build has no `learn` feature (libtorch); rebuild with default features")
+    }
 }
 
 impl Scenario {
@@ -201,6 +249,12 @@ impl Scenario {
             bail!("field `push.min_union`: {} is outside [0, 1]", p.min_union);
         }
         params.validate().map_err(|e| anyhow::anyhow!("field `push`: {e}"))?;
+        if !self.train.jitter.is_finite() || self.train.jitter > 0.05 {
+            bail!("field `train.jitter`: {} must be at most 0.05 m (negative = the preset's)", self.train.jitter);
+        }
+        if self.train.enabled {
+            self.train.model_config().map_err(|e| anyhow::anyhow!("field `train`: {e}"))?;
+        }
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
