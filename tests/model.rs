@@ -321,3 +321,13 @@ fn predict_reads_a_robot_ply_without_classes() {
     let src = source_from_scene(0, &loaded, None).unwrap();
     assert_eq!(src.nodes.len(), g.nodes.len());
 }
+
+#[test]
+fn the_shipped_checkpoint_loads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/sgdor-cpu");
+    let m = Model::load(&dir).unwrap();
+    assert_eq!((m.net.cfg.preset.as_str(), m.net.cfg.variant.as_str()), ("cpu", "M0"));
+    assert_eq!(m.net.cfg, ModelConfig::cpu(), "models/sgdor-cpu no longer matches the cpu preset");
+    let h = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    assert_eq!(h.lines().count(), m.net.cfg.train.epochs + 1);
+}
