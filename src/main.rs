@@ -297,6 +297,7 @@ fn run(cli: Cli) -> Result<()> {
             let r = sgdor::sweep::run_sweep(&sgdor::sweep::SweepOptions { scenario, out, jobs, shard, progress: true })?;
             eprintln!("sweep: {} cells run, {} already finished, {} in total, {:.1} s", r.ran, r.skipped, r.total, t.elapsed().as_secs_f64());
             if r.complete {
+                sgdor::report::plots::draw_sweep_plots(&r.out, &r.plots)?;
                 print!("{}", r.table);
                 eprintln!("wrote {}/{{cells,eval,summary}}.csv and plots", r.out.display());
             } else {
@@ -305,6 +306,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Merge { dirs, out } => {
             let r = sgdor::sweep::merge_sweeps(&dirs, &out)?;
+            sgdor::report::plots::draw_sweep_plots(&r.out, &r.plots)?;
             print!("{}", r.table);
             eprintln!("merged {} cells into {}", r.total, r.out.display());
         }

@@ -29,6 +29,19 @@ fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * frac
 }
 
+/// A labelled mean with its interval: a bar of a chart, or a point on an axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// Label (bar name, or x tick).
+    pub label: String,
+    /// Mean.
+    pub mean: f64,
+    /// Interval low end.
+    pub lo: f64,
+    /// Interval high end.
+    pub hi: f64,
+}
+
 /// Percentile-bootstrap interval of the mean at the given `confidence`
 /// (e.g. 0.95), from `n_resamples` resamples with replacement drawn from a
 /// ChaCha8 RNG seeded with `seed`.

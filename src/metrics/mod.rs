@@ -20,7 +20,7 @@ pub mod summary;
 pub mod threshold_f1;
 pub mod union_mae;
 
-pub use bootstrap::{MeanInterval, bootstrap_mean_ci95, bootstrap_mean_interval};
+pub use bootstrap::{Estimate, MeanInterval, bootstrap_mean_ci95, bootstrap_mean_interval};
 pub use mass::{MASS_EPS, mass_at_k, mass_fraction_at_k};
 pub use ranking::{
     QueryMetrics, RankedCandidate, dcg_at_k, dominant_in_top_k, dominant_index, evaluate_query,

@@ -11,7 +11,8 @@
 //! * [`input`]: point sampling, augmentation and targets from a scene.
 //! * [`net`]: the network end to end.
 //! * [`checkpoint`]: safetensors weights + config JSON.
-//! * [`ranker`]: the `model:PATH` ranker; [`predict`]: `sgdor predict`'s scene graph.
+//! * [`infer`]: one forward pass of a checkpoint; [`predict`]: `sgdor predict`'s scene graph
+//!   (the `model:PATH` ranker is `rank::model_ranker`).
 
 pub mod attention;
 pub mod checkpoint;
@@ -26,7 +27,7 @@ pub mod net;
 pub mod occlusion;
 pub mod pointnet;
 pub mod predict;
-pub mod ranker;
+pub mod infer;
 
 pub use checkpoint::Model;
 pub use config::{ModelConfig, VARIANTS};

@@ -8,7 +8,7 @@
 use super::checkpoint::Model;
 use super::input::{source_from_cloud, SceneSource};
 use super::net::QueryMode;
-use super::ranker::infer;
+use super::infer::infer;
 use crate::cloud::ply::read_cloud;
 use crate::occlusion::frame::DIRECTION_NAMES;
 use crate::occlusion::K;

@@ -8,6 +8,8 @@
 pub mod baseline;
 pub mod csv_ranker;
 pub mod eval;
+#[cfg(feature = "learn")]
+pub mod model_ranker;
 pub mod oracle;
 pub mod silhouette;
 
@@ -87,7 +89,7 @@ pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random"
 pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
     if let Some(path) = name.strip_prefix("model:") {
         #[cfg(feature = "learn")]
-        return Ok(Box::new(crate::model::ranker::ModelRanker::load(name, std::path::Path::new(path))?));
+        return Ok(Box::new(model_ranker::ModelRanker::load(name, std::path::Path::new(path))?));
         #[cfg(not(feature = "learn"))]
         bail!("--ranker {name}: `{path}` needs the network, but this sgdor was built without the `learn` feature");
     }

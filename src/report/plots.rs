@@ -23,18 +23,7 @@ fn ensure_font() {
 const W: u32 = 900;
 const H: u32 = 560;
 
-/// One bar or point with a 95 % interval.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Estimate {
-    /// Label (bar name, or x tick).
-    pub label: String,
-    /// Mean.
-    pub mean: f64,
-    /// Interval low end.
-    pub lo: f64,
-    /// Interval high end.
-    pub hi: f64,
-}
+pub use crate::metrics::Estimate;
 
 fn palette(i: usize) -> RGBColor {
     const C: [RGBColor; 8] = [
@@ -205,6 +194,20 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, groups: &
         root.present().map_err(|e| anyhow!("{e}"))?;
     }
     save(buf, path)
+}
+
+/// Draws a sweep's plots into `out`.
+pub fn draw_sweep_plots(out: &Path, p: &crate::sweep::run::SweepPlots) -> Result<()> {
+    for (file, title, y, bars) in &p.bars {
+        bar_chart(&out.join(file), title, y, bars)?;
+    }
+    for (file, title, x, y, ticks, series) in &p.lines {
+        line_chart(&out.join(file), title, x, y, ticks, series)?;
+    }
+    for (file, title, x, y, groups) in &p.scatters {
+        scatter(&out.join(file), title, x, y, groups)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

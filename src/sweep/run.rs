@@ -7,7 +7,7 @@ use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use crate::metrics::bootstrap_mean_ci95;
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::{eval_record, evaluate_rankers, EvalOptions, SplitChoice, EVAL_HEADER};
-use crate::report::plots::{bar_chart, line_chart, scatter, Estimate};
+use crate::metrics::Estimate;
 use crate::sim::trials::{queries_csv, run_push, trials_csv};
 use crate::util::write_atomic;
 use anyhow::{bail, Context, Result};
@@ -15,6 +15,18 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// What a finished sweep plots, computed from its cells; the report stage draws it
+/// (`report::plots::draw_sweep_plots`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SweepPlots {
+    /// Bar charts: (file name, title, y label, bars).
+    pub bars: Vec<(String, String, String, Vec<Estimate>)>,
+    /// Line charts: (file name, title, x label, y label, x ticks, series).
+    pub lines: Vec<(String, String, String, String, Vec<String>, Vec<(String, Vec<Option<Estimate>>)>)>,
+    /// Scatter plots: (file name, title, x label, y label, point groups).
+    pub scatters: Vec<(String, String, String, String, Vec<(String, Vec<(f64, f64)>)>)>,
+}
 
 /// How to run a sweep.
 #[derive(Clone, Debug)]
@@ -46,6 +58,8 @@ pub struct SweepReport {
     pub complete: bool,
     /// The summary table, when complete.
     pub table: String,
+    /// The plots, when complete.
+    pub plots: SweepPlots,
 }
 
 fn cell_dir(out: &Path, index: usize) -> PathBuf {
@@ -89,7 +103,7 @@ fn train_cell_model(s: &Scenario, ds: &Path, out: &Path) -> Result<Box<dyn crate
     let cfg = s.train.model_config()?;
     let resume = out.join(crate::train::STATE_FILE).is_file();
     crate::train::train(&crate::train::TrainOptions { dataset: ds.to_path_buf(), out: out.to_path_buf(), cfg, resume, progress: false, stop_after_epochs: None })?;
-    Ok(Box::new(crate::model::ranker::ModelRanker::load("model:cell", out)?))
+    Ok(Box::new(crate::rank::model_ranker::ModelRanker::load("model:cell", out)?))
 }
 
 #[cfg(not(feature = "learn"))]
@@ -206,8 +220,8 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     }
     bar.finish_and_clear();
     let complete = cells.iter().all(|c| cell_done(&out, c.index));
-    let table = if complete { aggregate(&scenario, &cells, &out)? } else { String::new() };
-    Ok(SweepReport { out, total: cells.len(), ran: todo.len(), skipped: mine.len() - todo.len(), complete, table })
+    let (table, plots) = if complete { aggregate(&scenario, &cells, &out)? } else { Default::default() };
+    Ok(SweepReport { out, total: cells.len(), ran: todo.len(), skipped: mine.len() - todo.len(), complete, table, plots })
 }
 
 /// Joins the cells of shard outputs into `out` and writes the final tables and plots.
@@ -246,8 +260,8 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
         bail!("merge: {} of {} cells are not finished in any folder given (first: cell {})", missing.len(), cells.len(), missing[0]);
     }
     write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
-    let table = aggregate(&scenario, &cells, out)?;
-    Ok(SweepReport { out: out.to_path_buf(), total: cells.len(), ran: 0, skipped: cells.len(), complete: true, table })
+    let (table, plots) = aggregate(&scenario, &cells, out)?;
+    Ok(SweepReport { out: out.to_path_buf(), total: cells.len(), ran: 0, skipped: cells.len(), complete: true, table, plots })
 }
 
 fn read_rows(path: &Path) -> Result<Vec<csv::StringRecord>> {
@@ -314,9 +328,9 @@ fn push_estimates(rec: &mut csv::StringRecord, vals: &[f64], seed: u64) {
     }
 }
 
-/// Writes `cells.csv`, `eval.csv`, `trials.csv`, `queries.csv`, `summary.csv` and the plots from
-/// the finished cells, in cell order; returns the summary as a terminal table.
-fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
+/// Writes `cells.csv`, `eval.csv`, `trials.csv`, `queries.csv` and `summary.csv` from the finished
+/// cells, in cell order; returns the summary as a terminal table and what to plot.
+fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<(String, SweepPlots)> {
     let axes = axis_names(cells);
     let mut prefix_header = vec!["cell".to_string()];
     prefix_header.extend(axes.iter().cloned());
@@ -441,6 +455,7 @@ fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
     write_rows(&out.join("summary.csv"), &sum_header, &sum_rows)?;
 
     // Plots: pooled over every cell per ranker, then along each axis.
+    let mut plots = SweepPlots::default();
     let pooled = |r: &str, pick: &dyn Fn(&Pool) -> &Vec<f64>, filter: &dyn Fn(&[String]) -> bool| -> Vec<f64> {
         pools.iter().filter(|(k, _)| k.0 == r && filter(&k.1)).flat_map(|(_, p)| pick(p).iter().copied()).collect()
     };
@@ -450,7 +465,7 @@ fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
         if bars.is_empty() {
             continue;
         }
-        bar_chart(&out.join(format!("{file}_by_ranker.png")), &format!("Mean {name} per ranker (95 % intervals)"), name, &bars)?;
+        plots.bars.push((format!("{file}_by_ranker.png"), format!("Mean {name} per ranker (95 % intervals)"), name.to_string(), bars.clone()));
         for (ai, axis) in axes.iter().enumerate() {
             let mut ticks: Vec<String> = Vec::new();
             for c in cells {
@@ -464,12 +479,12 @@ fn aggregate(s: &Scenario, cells: &[Cell], out: &Path) -> Result<String> {
                 .filter(|r| bars.iter().any(|b| &b.label == *r))
                 .map(|r| (r.clone(), ticks.iter().map(|t| ci(&pooled(r, pick, &|v: &[String]| v[ai] == *t), seed, t)).collect()))
                 .collect();
-            line_chart(&out.join(format!("{file}_vs_{}.png", axis.replace(['.', '/'], "_"))), &format!("{name} against {axis}"), axis, name, &ticks, &series)?;
+            plots.lines.push((format!("{file}_vs_{}.png", axis.replace(['.', '/'], "_")), format!("{name} against {axis}"), axis.clone(), name.to_string(), ticks, series));
         }
     }
     if !scatter_pts[0].is_empty() {
         let groups: Vec<(String, Vec<(f64, f64)>)> = ["exclusive", "mass", "potential"].iter().zip(scatter_pts).map(|(n, p)| (n.to_string(), p)).collect();
-        scatter(&out.join("label_vs_gain.png"), "Labelled occlusion against simulated gain (every push)", "label", "simulated gain", &groups)?;
+        plots.scatters.push(("label_vs_gain.png".into(), "Labelled occlusion against simulated gain (every push)".into(), "label".into(), "simulated gain".into(), groups));
     }
-    Ok(table)
+    Ok((table, plots))
 }

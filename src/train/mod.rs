@@ -14,7 +14,7 @@ use crate::model::config::ModelConfig;
 use crate::model::input::{Augment, SceneSource};
 use crate::model::losses::{Stage, LOSS_NAMES};
 use crate::model::net::{PreparedBatch, QueryMode};
-use crate::model::ranker::infer;
+use crate::model::infer::infer;
 use crate::occlusion::K;
 use crate::util::{derive_seed, write_atomic};
 use anyhow::{bail, Context, Result};

@@ -5,20 +5,16 @@
 //! Fruits and candidates come from the labels (they define the queries); fruit-local frames come
 //! from the network's own predicted classes and geometry.
 
-use super::checkpoint::Model;
-use super::input::{sample_points, source_from_scene, Augment, SceneSource};
-use super::losses::Stage;
-use super::net::{Output, PreparedBatch, QueryMode};
+use super::{GraphScores, Ranker, Ranking, SceneInput, SceneRanking};
+use crate::model::checkpoint::Model;
+use crate::model::infer::infer;
+use crate::model::input::source_from_scene;
+use crate::model::net::{Output, PreparedBatch, QueryMode};
 use crate::occlusion::{SceneLabels, K};
-use crate::rank::{GraphScores, Ranker, Ranking, SceneInput, SceneRanking};
-use crate::util::derive_seed;
 use anyhow::{bail, Result};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use tch::{Device, Kind, Tensor};
-
-/// Seed stream of the (unaugmented) evaluation sampling; scene `n` uses `derive_seed(this, n)`.
-pub const EVAL_SAMPLING_SEED: u64 = 0x5eed_e7a1;
 
 /// A loaded checkpoint behind a lock (libtorch already uses every core per forward).
 pub struct ModelRanker {
@@ -32,15 +28,6 @@ impl ModelRanker {
         let model = Model::load(path).map_err(|e| anyhow::anyhow!("--ranker {name}: {e:#}"))?;
         Ok(Self { name: name.to_string(), model: Mutex::new(model) })
     }
-}
-
-/// Runs the network on one scene source without gradients, in eval mode.
-pub fn infer(model: &Model, src: Arc<SceneSource>, mode: QueryMode) -> (PreparedBatch, Output) {
-    let cfg = &model.net.cfg;
-    let pts = sample_points(&src, cfg.encoder.points, Augment::NONE, derive_seed(EVAL_SAMPLING_SEED, src.index as u64));
-    let batch = PreparedBatch::new(cfg, vec![src], vec![pts]);
-    let out = tch::no_grad(|| model.net.forward(&batch, Stage::Full, mode, false));
-    (batch, out)
 }
 
 fn to_vec(t: &Tensor) -> Vec<f32> {
