@@ -5,8 +5,6 @@ use parry3d::math::Vec3;
 use sgdor::cloud::{sample_scene, CloudConfig};
 use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use sgdor::occlusion::{label_zbuffer, LabelParams};
-use sgdor::plant::builders::{self, FruitShapeParams, LeafShapeParams};
-use sgdor::plant::{BladeShape, FruitShape, Organ, OrganClass, OrganParams, PlacementStats, Scene};
 use sgdor::sim::measure::Renderer;
 use sgdor::sim::push::{execute, plan_push, retract, PushParams};
 use sgdor::sim::trials::{run_push, trials_csv, PushOptions};
@@ -14,89 +12,8 @@ use sgdor::sim::{PhysicsOptions, Robot, SimScene};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A stem, one fruit on a peduncle and one leaf hanging over the fruit.
-fn one_leaf_scene() -> Scene {
-    let stem = builders::stem(Vec3::ZERO, 1.0, 0.008, 0.004, 0.0, 0.0, 1.0);
-    let (ped_socket, _) = builders::stem_point_at_height(&stem.axis, &stem.radii, 0.5);
-    let out = Vec3::X;
-    let ped_socket = ped_socket + out * 0.0064;
-    let (ped_mesh, ped_curve, ped_len) = builders::peduncle(ped_socket, out, 0.08, 0.012, 0.012, 0.003);
-    let top = *ped_curve.last().unwrap();
-    let fp = FruitShapeParams { shape: FruitShape::Blocky, height: 0.08, width: 0.075, lobes: 4, lobe_depth: 0.05, lobe_phase: 0.0 };
-    let fruit_mesh = builders::fruit(top, -Vec3::Z, &fp);
-    let (leaf_socket_axis, r) = builders::stem_point_at_height(&stem.axis, &stem.radii, 0.62);
-    let az = 0.15f32;
-    let leaf_socket = leaf_socket_axis + Vec3::new(az.cos(), az.sin(), 0.0) * (0.8 * r);
-    let lp = LeafShapeParams {
-        shape: BladeShape::Ovate,
-        blade_length: 0.12,
-        blade_width: 0.05,
-        petiole_length: 0.06,
-        petiole_radius: 0.0015,
-        azimuth: az,
-        elevation: 0.2,
-        midrib_curvature: 0.5,
-        droop: 0.5,
-        twist: 0.0,
-        cupping: 0.05,
-    };
-    let (leaf_mesh, leaf_skel) = builders::leaf(leaf_socket, &lp);
-    let organs = vec![
-        Organ {
-            id: 0,
-            class: OrganClass::Stem,
-            plant: 0,
-            parent: None,
-            socket: Vec3::ZERO,
-            skeleton: stem.axis.clone(),
-            params: OrganParams::Stem { height: 1.0, base_radius: 0.008, tip_radius: 0.004, curvature: 0.0, node_heights: vec![0.5, 0.62] },
-            mesh: stem.mesh,
-        },
-        Organ {
-            id: 1,
-            class: OrganClass::Peduncle,
-            plant: 0,
-            parent: Some(0),
-            socket: ped_socket,
-            skeleton: ped_curve,
-            params: OrganParams::Peduncle { length: ped_len as f64, radius: 0.003, azimuth_deg: 0.0 },
-            mesh: ped_mesh,
-        },
-        Organ {
-            id: 2,
-            class: OrganClass::Fruit,
-            plant: 0,
-            parent: Some(1),
-            socket: top,
-            skeleton: vec![top, top - Vec3::Z * 0.08],
-            params: OrganParams::Fruit { shape: FruitShape::Blocky, height: 0.08, width: 0.075, lobes: 4, lobe_depth: 0.05, tilt_deg: 0.0 },
-            mesh: fruit_mesh,
-        },
-        Organ {
-            id: 3,
-            class: OrganClass::Leaf,
-            plant: 0,
-            parent: Some(0),
-            socket: leaf_socket,
-            skeleton: leaf_skel,
-            params: OrganParams::Leaf {
-                shape: BladeShape::Ovate,
-                blade_length: 0.12,
-                blade_width: 0.05,
-                petiole_length: 0.06,
-                petiole_radius: 0.0015,
-                azimuth_deg: az.to_degrees() as f64,
-                elevation_deg: 0.2f64.to_degrees(),
-                midrib_curvature_deg: 0.5f64.to_degrees(),
-                droop_deg: 0.5f64.to_degrees(),
-                twist_deg: 0.0,
-                cupping: 0.05,
-            },
-            mesh: leaf_mesh,
-        },
-    ];
-    Scene { seed: 42, organs, stats: PlacementStats::default() }
-}
+mod common;
+use common::one_leaf_scene;
 
 #[test]
 fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {

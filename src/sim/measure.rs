@@ -122,18 +122,26 @@ impl Renderer {
         self.settled_points.get(organ as usize).map(|v| v.as_slice()).unwrap_or(&[])
     }
 
-    /// Renders fruit `fruit` along `d` in `world` (robot at `robot_pose` if given).
+    /// Renders fruit `fruit` along `d` in Rapier `world` (robot at `robot_pose` if given).
     pub fn render(&self, sim: &SimScene, world: &World, fruit: u32, d: Vec3, robot_pose: Option<Pose>) -> Result<Render> {
+        let posed: Vec<Option<Vec<Vec3>>> =
+            sim.scene.organs.iter().map(|o| sim.organ_moved(world, &sim.world, o.id).then(|| sim.posed_vertices(world, o.id))).collect();
+        self.render_posed(sim, &posed, fruit, d, robot_pose)
+    }
+
+    /// Renders fruit `fruit` along `d` with the organs in `posed` (per organ: its current mesh
+    /// vertices, `None` = settled) and the robot at `robot_pose` if given; what every backend's
+    /// trial is measured with.
+    pub fn render_posed(&self, sim: &SimScene, posed: &[Option<Vec<Vec3>>], fruit: u32, d: Vec3, robot_pose: Option<Pose>) -> Result<Render> {
         let n = sim.scene.organs.len();
+        if posed.len() != n {
+            anyhow::bail!("posed geometry has {} organs, the scene {n}", posed.len());
+        }
         let (u, v) = crate::occlusion::view::view_basis(d);
-        // Current vertices of moved organs; settled data for the rest.
-        let mut posed: Vec<Option<Vec<Vec3>>> = vec![None; n];
         let mut bounds = self.settled_bounds.clone();
-        for o in &sim.scene.organs {
-            if sim.organ_moved(world, &sim.world, o.id) {
-                let vs = sim.posed_vertices(world, o.id);
-                bounds[o.id as usize] = sphere(&vs);
-                posed[o.id as usize] = Some(vs);
+        for (i, p) in posed.iter().enumerate() {
+            if let Some(vs) = p {
+                bounds[i] = sphere(vs);
             }
         }
         let robot_vertices: Option<Vec<Vec3>> = robot_pose.map(|p| self.robot_mesh.vertices.iter().map(|v| p.transform_point(*v)).collect());

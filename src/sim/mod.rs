@@ -5,6 +5,7 @@
 //!
 //! One file per concept:
 //! * [`physics`]: scene → physics (bodies, joints, collision groups, settling);
+//! * [`backend`]: which engine and leaf model run a trial, and what each hands back;
 //! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
@@ -12,6 +13,7 @@
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`cli`]: `sgdor push` and `sgdor bench push`.
 
+pub mod backend;
 pub mod leaf;
 pub mod physics;
 pub mod robot;
@@ -20,6 +22,7 @@ pub mod push;
 pub mod trials;
 pub mod cli;
 
+pub use backend::{Backend, LeafModel, PhysicsModel, TrialRun};
 pub use physics::{PhysicsOptions, SettleReport, SimScene};
 pub use push::{PushParams, PushPlan};
 pub use robot::Robot;

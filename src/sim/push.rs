@@ -23,6 +23,7 @@
 //! seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
+use super::backend::TrialRun;
 use super::measure::{Render, Renderer};
 use super::physics::{SimScene, World, DT};
 use super::robot::{Mount, Robot};
@@ -106,6 +107,23 @@ pub struct PushRun {
     pub steps: usize,
     /// Robot tip-link pose at the end.
     pub robot_pose: Pose,
+}
+
+impl PushRun {
+    /// The backend-independent record of this run: posed vertices of the organs that moved.
+    pub fn trial_run(&self, sim: &SimScene) -> TrialRun {
+        let posed = sim.scene.organs.iter().map(|o| sim.organ_moved(&self.world, &sim.world, o.id).then(|| sim.posed_vertices(&self.world, o.id))).collect();
+        TrialRun {
+            posed,
+            robot_pose: self.robot_pose,
+            failure: self.failure.clone(),
+            max_impulse: self.max_impulse,
+            max_joint_deg: self.max_joint_deg,
+            touched: self.touched,
+            steps: self.steps,
+            peak_stress: None,
+        }
+    }
 }
 
 /// Plans a push of `leaf` for `fruit` seen along `d`, from the settled render `before`;

@@ -13,6 +13,7 @@
 
 use super::measure::{Render, Renderer};
 use super::physics::{PhysicsOptions, SettleReport, SimScene};
+use super::backend::TrialRun;
 use super::push::{execute, plan_push, PushParams, PushPlan};
 use super::robot::{Robot, DEFAULT_TIP_LINK};
 use crate::dataset::manifest::read_manifest;
@@ -131,7 +132,9 @@ pub struct TrialRow {
     pub mass: f64,
     /// Steps simulated.
     pub steps: usize,
-    /// Blow-up or unreachable target (the trial then counts as gain 0).
+    /// Soft leaves: peak edge stress of the pushed blade over its tear threshold (else empty).
+    pub peak_stress: Option<f64>,
+    /// Blow-up, engine reset or unreachable target (the trial then counts as gain 0).
     pub failure: Option<String>,
 }
 
@@ -377,11 +380,22 @@ fn others_into_view(sim: &SimScene, before: &Render, after: &Render, leaf: u32) 
     if after.silhouette == 0 { 0.0 } else { n as f64 / after.silhouette as f64 }
 }
 
+/// Runs one push with the run's physics model.
+fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams) -> Result<TrialRun> {
+    let leaf = q.candidates[ci].leaf;
+    Ok(execute(&work.sim, robot, plan, params, leaf).trial_run(&work.sim))
+}
+
 /// Runs one push and measures it.
 fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams) -> Result<TrialRow> {
+    let run = push_once(work, q, ci, plan, robot, params)?;
+    measure_trial(work, q, ci, &run)
+}
+
+/// Measures a finished push: re-renders the fruit's view with the posed organs.
+fn measure_trial(work: &SceneWork, q: &Query, ci: usize, run: &TrialRun) -> Result<TrialRow> {
     let sim = &work.sim;
     let c = &q.candidates[ci];
-    let run = execute(sim, robot, plan, params, c.leaf);
     let u_before = q.before.union();
     let mut row = TrialRow {
         scene: work.index,
@@ -402,21 +416,21 @@ fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Ro
         exclusive: c.exclusive,
         mass: c.mass,
         steps: run.steps,
+        peak_stress: run.peak_stress.map(|x| x as f64),
         failure: run.failure.clone(),
     };
     if run.failure.is_some() {
         return Ok(row);
     }
-    let after = work.renderer.render(sim, &run.world, q.fruit, q.d, Some(run.robot_pose))?;
+    let after = work.renderer.render_posed(sim, &run.posed, q.fruit, q.d, Some(run.robot_pose))?;
     row.u_after = after.union();
     row.gain = u_before - row.u_after;
     row.finger_occlusion = after.robot_share();
     row.others_into_view = others_into_view(sim, &q.before, &after, c.leaf);
-    let centroid = |w: &super::physics::World| {
-        let v = sim.posed_vertices(w, q.fruit);
-        v.iter().copied().sum::<Vec3>() / v.len().max(1) as f32
-    };
-    row.fruit_displacement_mm = ((centroid(&run.world) - centroid(&sim.world)).length() * 1000.0) as f64;
+    let centroid = |v: &[Vec3]| v.iter().copied().sum::<Vec3>() / v.len().max(1) as f32;
+    let settled = sim.posed_vertices(&sim.world, q.fruit);
+    let now = run.posed.get(q.fruit as usize).and_then(|p| p.as_deref()).unwrap_or(&settled);
+    row.fruit_displacement_mm = ((centroid(now) - centroid(&settled)).length() * 1000.0) as f64;
     Ok(row)
 }
 
@@ -617,7 +631,7 @@ pub fn trials_csv(rows: &[TrialRow]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "scene", "fruit", "direction", "leaf", "u_label", "u_before", "u_after", "gain", "finger_occlusion", "others_into_view", "fruit_displacement_mm", "max_joint_deg",
-        "max_impulse", "touched", "potential", "exclusive", "mass", "steps", "failure",
+        "max_impulse", "touched", "potential", "exclusive", "mass", "steps", "peak_stress", "failure",
     ])?;
     for r in rows {
         w.write_record([
@@ -639,6 +653,7 @@ pub fn trials_csv(rows: &[TrialRow]) -> Result<Vec<u8>> {
             f6(r.exclusive),
             f6(r.mass),
             r.steps.to_string(),
+            opt6(r.peak_stress),
             r.failure.clone().unwrap_or_default(),
         ])?;
     }
