@@ -124,8 +124,12 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Push benchmark: push each ranker's top leaves in Rapier and measure the visibility gain.
+    /// Push benchmark: push each ranker's top leaves (Rapier or MuJoCo, leaf chains or soft
+    /// leaves) and measure the visibility gain.
     Push(sgdor::sim::cli::PushArgs),
+    /// Run the same push trials under several physics models (Rapier chains, Rapier soft leaves,
+    /// MuJoCo) and write per-trial differences and their summary.
+    CompareBackends(sgdor::sim::cli::CompareArgs),
     /// Train SG-DOR on a dataset (writes config.json, model.safetensors, history.csv into OUT).
     #[cfg(feature = "learn")]
     Train {
@@ -347,7 +351,12 @@ fn run(cli: Cli) -> Result<()> {
             println!("{r}");
         }
         Command::Push(args) => sgdor::sim::cli::push_command(&args)?,
-        Command::Bench { what: BenchCommand::Push(args) } => println!("{}", sgdor::sim::cli::bench_push(&args)?),
+        Command::CompareBackends(args) => sgdor::sim::cli::compare_command(&args)?,
+        Command::Bench { what: BenchCommand::Push(args) } => {
+            for b in sgdor::sim::cli::bench_push(&args)? {
+                println!("{b}");
+            }
+        }
         #[cfg(feature = "learn")]
         Command::Train { dir, preset, variant, out, epochs, seed, jitter, resume } => {
             let mut cfg = sgdor::model::ModelConfig::preset(&preset)?.with_variant(&variant)?;

@@ -1,27 +1,13 @@
 //! `sgdor eval`: oracle bounds, baselines' order, the csv: ranker's errors and round trip.
 
-use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use sgdor::occlusion::LabelVariant;
 use sgdor::rank::eval::{evaluate, EvalOptions, SplitChoice};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn dataset(dir: &Path, scenes: u32, seed: u64) -> PathBuf {
-    let out = dir.join("ds");
-    let opts = GenerateOptions {
-        out: out.clone(),
-        scenes,
-        seed,
-        config: GeneratorConfig::default(),
-        val_fraction: 0.2,
-        force: false,
-        resume: false,
-        labels: true,
-        progress: false,
-    };
-    generate_dataset(&opts).unwrap();
-    out
-}
+mod common;
+use common::dataset;
+
 
 fn opts(dir: &Path, rankers: &[&str]) -> EvalOptions {
     EvalOptions { dir: dir.to_path_buf(), rankers: rankers.iter().map(|s| s.to_string()).collect(), split: SplitChoice::All, variant: LabelVariant::Zbuf, progress: false }

@@ -3,17 +3,15 @@
 
 use parry3d::math::Vec3;
 use sgdor::cloud::{sample_scene, CloudConfig};
-use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use sgdor::occlusion::{label_zbuffer, LabelParams};
 use sgdor::sim::measure::Renderer;
 use sgdor::sim::push::{execute, plan_push, retract, PushParams};
 use sgdor::sim::trials::{run_push, trials_csv, PushOptions};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene};
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::one_leaf_scene;
+use common::{dataset, one_leaf_scene, sgdor};
 
 #[test]
 fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {
@@ -57,26 +55,7 @@ fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {
     assert!(angle < 2.0, "leaf {angle:.2}° from rest after the finger retracted");
 }
 
-fn dataset(dir: &Path, scenes: u32, seed: u64) -> PathBuf {
-    let out = dir.join("ds");
-    let opts = GenerateOptions {
-        out: out.clone(),
-        scenes,
-        seed,
-        config: GeneratorConfig::default(),
-        val_fraction: 0.2,
-        force: false,
-        resume: false,
-        labels: true,
-        progress: false,
-    };
-    generate_dataset(&opts).unwrap();
-    out
-}
 
-fn sgdor(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
-}
 
 #[test]
 fn pushes_are_reproducible_finite_and_oracle_beats_random() {

@@ -128,6 +128,9 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         ("wrongtype", "[sweep]\n\"cloud.voxel_size\" = [\"fine\"]\n", "cloud.voxel_size"),
         ("badranker", "", "psychic"),
         ("badpush", "[push]\ndistance = -0.05\n", "push.distance"),
+        ("badbackend", "[push]\nbackend = \"bullet\"\n", "backend"),
+        ("badleafmodel", "[sweep]\n\"push.leaf_model\" = [\"chain\", \"jelly\"]\n", "push.leaf_model"),
+        ("mujocosoft", "[push]\nbackend = \"mujoco\"\nleaf_model = \"soft\"\n", "soft"),
         ("badrobot", "robot = \"/no/such.urdf\"\n", "robot"),
         ("badshard", "", "--shard"),
     ] {

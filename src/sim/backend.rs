@@ -112,11 +112,11 @@ pub struct PhysicsModel {
 impl PhysicsModel {
     /// Checks the combination is one this build can run.
     pub fn check(&self) -> anyhow::Result<()> {
-        if !self.backend.available() {
-            anyhow::bail!("backend {}: this build has no MuJoCo backend (rebuild with `--features mujoco`)", self.backend);
-        }
         if self.backend == Backend::Mujoco && self.leaf_model == LeafModel::Soft {
             anyhow::bail!("leaf model soft: soft-body leaves are a Rapier model; use --backend rapier (MuJoCo runs leaf chains)");
+        }
+        if !self.backend.available() {
+            anyhow::bail!("backend {}: this build has no MuJoCo backend (rebuild with `--features mujoco`)", self.backend);
         }
         Ok(())
     }

@@ -3,22 +3,25 @@
 
 use super::push::PushParams;
 use super::robot::DEFAULT_TIP_LINK;
-use super::trials::{run_push, summary_table, write_outputs, PushOptions};
+use super::backend::{Backend, LeafModel, PhysicsModel};
+use super::compare::{comparison_table, compare_models, write_comparison};
+use super::trials::{prepare, run_model, run_push, summary_table, write_outputs, PushOptions};
 use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
 use crate::occlusion::LabelVariant;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
-/// `sgdor push DIR --ranker NAME ... --out DIR`.
+/// Which trials to run and how to push: the flags `sgdor push` and `sgdor compare-backends`
+/// share.
 #[derive(clap::Args, Debug, Clone)]
-pub struct PushArgs {
+pub struct TrialArgs {
     /// Dataset folder.
     pub dir: PathBuf,
     /// Ranker: oracle-mass, oracle-exclusive, random[:SEED], nearest, frontal, silhouette[:N],
-    /// csv:PATH (repeatable).
+    /// csv:PATH, model:PATH (repeatable).
     #[arg(long = "ranker", required = true)]
     pub rankers: Vec<String>,
-    /// Output folder for trials.csv, queries.csv and summary.csv.
+    /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
     /// At most N queries per scene (evenly spaced over its eligible ones; default all).
@@ -53,8 +56,8 @@ pub struct PushArgs {
     pub hold: f32,
 }
 
-impl PushArgs {
-    /// The library options these arguments select.
+impl TrialArgs {
+    /// The library options these arguments select (physics model: the default).
     pub fn options(&self) -> Result<PushOptions> {
         let mut o = PushOptions::new(self.dir.clone(), self.rankers.clone());
         o.split = self.split.parse()?;
@@ -70,20 +73,96 @@ impl PushArgs {
     }
 }
 
+/// `sgdor push DIR --ranker NAME ... --out DIR`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PushArgs {
+    /// Trials and push settings.
+    #[command(flatten)]
+    pub trial: TrialArgs,
+    /// Physics engine: rapier, or mujoco (builds with `--features mujoco`).
+    #[arg(long, default_value = "rapier")]
+    pub backend: String,
+    /// Leaf model: chain (rigid segments on angular springs) or soft (Rapier soft-body blades).
+    #[arg(long, default_value = "chain")]
+    pub leaf_model: String,
+}
+
+/// Parses `--backend` and `--leaf-model`.
+pub fn physics_model(backend: &str, leaf_model: &str) -> Result<PhysicsModel> {
+    let backend: Backend = backend.parse().map_err(|e| anyhow::anyhow!("--backend: {e}"))?;
+    let leaf_model: LeafModel = leaf_model.parse().map_err(|e| anyhow::anyhow!("--leaf-model: {e}"))?;
+    let m = PhysicsModel { backend, leaf_model };
+    m.check()?;
+    Ok(m)
+}
+
+/// Parses a model label: `rapier-chain`, `rapier-soft`, `mujoco-chain` (or a bare backend,
+/// meaning its chain model).
+pub fn parse_model_label(label: &str) -> Result<PhysicsModel> {
+    let (b, l) = label.split_once('-').unwrap_or((label, "chain"));
+    let backend: Backend = b.parse().map_err(|e| anyhow::anyhow!("--model {label}: {e}"))?;
+    let leaf_model: LeafModel = l.parse().map_err(|e| anyhow::anyhow!("--model {label}: {e}"))?;
+    let m = PhysicsModel { backend, leaf_model };
+    m.check().with_context(|| format!("--model {label}"))?;
+    Ok(m)
+}
+
+/// Every physics model this build can run.
+pub fn available_models() -> Vec<PhysicsModel> {
+    let mut v = vec![PhysicsModel { backend: Backend::Rapier, leaf_model: LeafModel::Chain }, PhysicsModel { backend: Backend::Rapier, leaf_model: LeafModel::Soft }];
+    if Backend::Mujoco.available() {
+        v.push(PhysicsModel { backend: Backend::Mujoco, leaf_model: LeafModel::Chain });
+    }
+    v
+}
+
+impl PushArgs {
+    /// The library options these arguments select.
+    pub fn options(&self) -> Result<PushOptions> {
+        let mut o = self.trial.options()?;
+        o.model = physics_model(&self.backend, &self.leaf_model)?;
+        Ok(o)
+    }
+}
+
 /// Runs `sgdor push`: trials, CSVs, and the summary table on stdout.
 pub fn push_command(args: &PushArgs) -> Result<()> {
     let opts = args.options()?;
     let out = run_push(&opts)?;
-    write_outputs(&args.out, &out)?;
+    write_outputs(&args.trial.out, &out)?;
     print!("{}", summary_table(&out));
     eprintln!(
-        "{} pushes in {:.1} s ({:.1} trials/s; settling {:.1} s); wrote {}",
+        "{} pushes with {} in {:.1} s ({:.1} trials/s; settling {:.1} s); wrote {}",
         out.trials.len(),
+        opts.model.label(),
         out.trial_seconds,
         out.trials.len() as f64 / out.trial_seconds.max(1e-9),
         out.setup_seconds,
-        args.out.display()
+        args.trial.out.display()
     );
+    Ok(())
+}
+
+/// `sgdor compare-backends DIR --ranker NAME ... --out DIR [--model LABEL ...]`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CompareArgs {
+    /// Trials and push settings.
+    #[command(flatten)]
+    pub trial: TrialArgs,
+    /// Physics model to run: rapier-chain, rapier-soft, mujoco-chain (repeatable; default every
+    /// model this build has).
+    #[arg(long = "model")]
+    pub models: Vec<String>,
+}
+
+/// Runs `sgdor compare-backends`.
+pub fn compare_command(args: &CompareArgs) -> Result<()> {
+    let opts = args.trial.options()?;
+    let models = if args.models.is_empty() { available_models() } else { args.models.iter().map(|m| parse_model_label(m)).collect::<Result<Vec<_>>>()? };
+    let c = compare_models(&opts, &models)?;
+    write_comparison(&args.trial.out, &c)?;
+    print!("{}", comparison_table(&c));
+    eprintln!("setup {:.1} s; wrote {}", c.setup_seconds, args.trial.out.display());
     Ok(())
 }
 
@@ -102,11 +181,17 @@ pub struct BenchPushArgs {
     /// Robot URDF (default: the bundled finger).
     #[arg(long)]
     pub robot: Option<PathBuf>,
+    /// Physics model to time: rapier-chain, rapier-soft, mujoco-chain (repeatable; default
+    /// every model this build has).
+    #[arg(long = "model")]
+    pub models: Vec<String>,
 }
 
-/// Result of [`bench_push`].
+/// Result of [`bench_push`] for one physics model.
 #[derive(Clone, Debug)]
 pub struct PushBench {
+    /// The physics model timed.
+    pub model: String,
     /// Scenes.
     pub scenes: u32,
     /// Pushes simulated and measured.
@@ -133,7 +218,8 @@ impl std::fmt::Display for PushBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "push: {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups{}; {} trials with a non-finite value; settle displacement {:.3} mm",
+            "push {}: {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups{}; {} trials with a non-finite value; settle displacement {:.3} mm",
+            self.model,
             self.trials,
             self.scenes,
             self.trial_seconds,
@@ -152,8 +238,11 @@ impl std::fmt::Display for PushBench {
 }
 
 /// Generates `scenes` scenes into a temporary folder and times the push trials of `queries`
-/// queries per scene (oracle-exclusive; every occluding candidate is pushed).
-pub fn bench_push(args: &BenchPushArgs) -> Result<PushBench> {
+/// queries per scene (oracle-exclusive; every occluding candidate is pushed) under each physics
+/// model asked for; every model runs the same trials. Setup (settling, planning, building the
+/// MuJoCo models, calibrating soft blades) is shared and reported with each model.
+pub fn bench_push(args: &BenchPushArgs) -> Result<Vec<PushBench>> {
+    let models = if args.models.is_empty() { available_models() } else { args.models.iter().map(|m| parse_model_label(m)).collect::<Result<Vec<_>>>()? };
     let dir = tempfile::tempdir().context("cannot create a temporary folder")?;
     let ds = dir.path().join("ds");
     let g = GenerateOptions {
@@ -171,26 +260,32 @@ pub fn bench_push(args: &BenchPushArgs) -> Result<PushBench> {
     let mut o = PushOptions::new(ds, vec!["oracle-exclusive".into()]);
     o.queries_per_scene = Some(args.queries);
     o.robot = args.robot.clone();
-    let out = run_push(&o)?;
-    let steps: usize = out.trials.iter().map(|t| t.steps).sum();
-    let non_finite = out
-        .trials
-        .iter()
-        .filter(|t| {
-            ![t.u_before, t.u_after, t.gain, t.finger_occlusion, t.others_into_view, t.fruit_displacement_mm, t.max_joint_deg, t.max_impulse].iter().all(|v| v.is_finite())
-        })
-        .count();
-    let failure_reasons = out.trials.iter().filter_map(|t| t.failure.as_ref().map(|f| format!("scene {} fruit {} k {} leaf {}: {f}", t.scene, t.fruit, t.direction, t.leaf))).collect();
-    Ok(PushBench {
-        scenes: args.scenes,
-        trials: out.trials.len(),
-        failures: out.failures,
-        non_finite,
-        failure_reasons,
-        trial_seconds: out.trial_seconds,
-        setup_seconds: out.setup_seconds,
-        settle_displacement: out.settle.iter().map(|(_, r)| r.mean_displacement).sum::<f64>() / out.settle.len().max(1) as f64,
-        steps_per_trial: steps as f64 / out.trials.len().max(1) as f64,
-        threads: rayon::current_num_threads(),
-    })
+    let prepared = prepare(&o, &models)?;
+    let mut benches = Vec::new();
+    for m in models {
+        let out = run_model(&o, &prepared, m)?;
+        let steps: usize = out.trials.iter().map(|t| t.steps).sum();
+        let non_finite = out
+            .trials
+            .iter()
+            .filter(|t| {
+                ![t.u_before, t.u_after, t.gain, t.finger_occlusion, t.others_into_view, t.fruit_displacement_mm, t.max_joint_deg, t.max_impulse].iter().all(|v| v.is_finite())
+            })
+            .count();
+        let failure_reasons = out.trials.iter().filter_map(|t| t.failure.as_ref().map(|f| format!("scene {} fruit {} k {} leaf {}: {f}", t.scene, t.fruit, t.direction, t.leaf))).collect();
+        benches.push(PushBench {
+            model: m.label(),
+            scenes: args.scenes,
+            trials: out.trials.len(),
+            failures: out.failures,
+            non_finite,
+            failure_reasons,
+            trial_seconds: out.trial_seconds,
+            setup_seconds: out.setup_seconds,
+            settle_displacement: out.settle.iter().map(|(_, r)| r.mean_displacement).sum::<f64>() / out.settle.len().max(1) as f64,
+            steps_per_trial: steps as f64 / out.trials.len().max(1) as f64,
+            threads: rayon::current_num_threads(),
+        });
+    }
+    Ok(benches)
 }

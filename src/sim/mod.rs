@@ -11,6 +11,7 @@
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
+//! * [`compare`]: the same trials under several physics models, and their agreement;
 //! * [`cli`]: `sgdor push` and `sgdor bench push`.
 
 pub mod backend;
@@ -20,6 +21,7 @@ pub mod robot;
 pub mod measure;
 pub mod push;
 pub mod trials;
+pub mod compare;
 pub mod cli;
 
 pub use backend::{Backend, LeafModel, PhysicsModel, TrialRun};

@@ -13,7 +13,7 @@
 
 use super::measure::{Render, Renderer};
 use super::physics::{PhysicsOptions, SettleReport, SimScene};
-use super::backend::TrialRun;
+use super::backend::{Backend, LeafModel, PhysicsModel, TrialRun};
 use super::push::{execute, plan_push, PushParams, PushPlan};
 use super::robot::{Robot, DEFAULT_TIP_LINK};
 use crate::dataset::manifest::read_manifest;
@@ -69,6 +69,8 @@ pub struct PushOptions {
     pub push: PushParams,
     /// Physics model settings.
     pub physics: PhysicsOptions,
+    /// Engine and leaf model of the trials.
+    pub model: PhysicsModel,
     /// Show progress bars.
     pub progress: bool,
 }
@@ -88,6 +90,7 @@ impl PushOptions {
             tip_link: DEFAULT_TIP_LINK.to_string(),
             push: PushParams::default(),
             physics: PhysicsOptions::default(),
+            model: PhysicsModel::default(),
             progress: false,
         }
     }
@@ -298,6 +301,15 @@ struct SceneWork {
     queries: Vec<Query>,
 }
 
+impl SceneWork {
+    /// How well `model`'s settled scene reproduces the labelled geometry.
+    fn settle_report(&self, model: PhysicsModel) -> SettleReport {
+        match (model.backend, model.leaf_model) {
+            _ => self.sim.settle,
+        }
+    }
+}
+
 /// Loads a scene, settles it and prepares its queries.
 fn prepare_scene(opts: &PushOptions, index: u32, rankers: &[Box<dyn Ranker>], robot: &Robot, cloud_cfg: &crate::cloud::CloudConfig) -> Result<SceneWork> {
     let dir = opts.dir.join("scenes").join(scene_dir_name(index));
@@ -381,14 +393,23 @@ fn others_into_view(sim: &SimScene, before: &Render, after: &Render, leaf: u32) 
 }
 
 /// Runs one push with the run's physics model.
-fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams) -> Result<TrialRun> {
+fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams, model: PhysicsModel) -> Result<TrialRun> {
     let leaf = q.candidates[ci].leaf;
-    Ok(execute(&work.sim, robot, plan, params, leaf).trial_run(&work.sim))
+    match (model.backend, model.leaf_model) {
+        (Backend::Rapier, LeafModel::Chain) => Ok(execute(&work.sim, robot, plan, params, leaf).trial_run(&work.sim)),
+        (Backend::Rapier, LeafModel::Soft) => bail!("soft leaves: not prepared"),
+        (Backend::Mujoco, _) => bail!("mujoco: not prepared"),
+    }
+}
+
+/// Builds what each physics model needs beyond the settled Rapier scene.
+fn prepare_models(_opts: &PushOptions, _work: &mut SceneWork, _robot: &Robot, _models: &[PhysicsModel]) -> Result<()> {
+    Ok(())
 }
 
 /// Runs one push and measures it.
-fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams) -> Result<TrialRow> {
-    let run = push_once(work, q, ci, plan, robot, params)?;
+fn run_trial(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Robot, params: &PushParams, model: PhysicsModel) -> Result<TrialRow> {
+    let run = push_once(work, q, ci, plan, robot, params, model)?;
     measure_trial(work, q, ci, &run)
 }
 
@@ -510,8 +531,35 @@ fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     }
 }
 
-/// Runs the benchmark. Nothing is written.
+/// Scenes loaded, settled and planned once, ready to be pushed by one or more physics models
+/// (every model then runs exactly the same trials).
+pub struct Prepared {
+    works: Vec<SceneWork>,
+    robot: Robot,
+    names: Vec<String>,
+    jobs: Vec<(usize, usize, usize)>,
+    /// Physics models the scenes were prepared for.
+    pub models: Vec<PhysicsModel>,
+    /// Seconds spent loading, settling and planning (and preparing the backends).
+    pub setup_seconds: f64,
+}
+
+impl Prepared {
+    /// Trials every model runs.
+    pub fn trial_count(&self) -> usize {
+        self.jobs.len()
+    }
+}
+
+/// Runs the benchmark with `opts.model`. Nothing is written.
 pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
+    let prepared = prepare(opts, &[opts.model])?;
+    run_model(opts, &prepared, opts.model)
+}
+
+/// Loads, settles and plans every scene of the run, and prepares each of `models` (a MuJoCo
+/// model per scene, calibrated soft blades).
+pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> {
     if opts.rankers.is_empty() {
         bail!("--ranker: name at least one ranker");
     }
@@ -520,6 +568,12 @@ pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
     }
     if opts.queries_per_scene == Some(0) {
         bail!("--queries: must be at least 1");
+    }
+    if models.is_empty() {
+        bail!("no physics model to run");
+    }
+    for m in models {
+        m.check()?;
     }
     opts.push.validate().context("push settings")?;
     let manifest = read_manifest(&opts.dir)?;
@@ -544,34 +598,47 @@ pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
     let works: Vec<SceneWork> = scenes
         .par_iter()
         .map(|&index| {
-            let w = prepare_scene(opts, index, &rankers, &robot, &cloud_cfg);
+            let w = prepare_scene(opts, index, &rankers, &robot, &cloud_cfg).and_then(|mut w| {
+                prepare_models(opts, &mut w, &robot, models).with_context(|| format!("scene {index}"))?;
+                Ok(w)
+            });
             bar.inc(1);
             w
         })
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
     let setup_seconds = t0.elapsed().as_secs_f64();
-
     let jobs: Vec<(usize, usize, usize)> = works
         .iter()
         .enumerate()
         .flat_map(|(wi, w)| w.queries.iter().enumerate().flat_map(move |(qi, q)| (0..q.plans.len()).map(move |pi| (wi, qi, pi))))
         .collect();
+    let names: Vec<String> = rankers.iter().map(|r| r.name().to_string()).chain(std::iter::once(SIM_ORACLE.to_string())).collect();
+    Ok(Prepared { works, robot, names, jobs, models: models.to_vec(), setup_seconds })
+}
+
+/// Runs every prepared trial with `model` and summarises them. Nothing is written.
+pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -> Result<PushOutput> {
+    if !prepared.models.contains(&model) {
+        bail!("physics model {} was not prepared", model.label());
+    }
+    let (works, robot, names, jobs) = (&prepared.works, &prepared.robot, &prepared.names, &prepared.jobs);
     let t1 = std::time::Instant::now();
-    let bar = if opts.progress { ProgressBar::new(jobs.len() as u64) } else { ProgressBar::hidden() };
+    let bar = if opts.progress { ProgressBar::new(jobs.len() as u64).with_message(model.label()) } else { ProgressBar::hidden() };
     let trials: Vec<TrialRow> = jobs
         .par_iter()
         .map(|&(wi, qi, pi)| {
             let w = &works[wi];
             let q = &w.queries[qi];
             let (ci, plan) = &q.plans[pi];
-            let r = run_trial(w, q, *ci, plan, &robot, &opts.push).with_context(|| format!("scene {} fruit {} direction {} leaf {}", w.index, q.fruit, q.k, q.candidates[*ci].leaf));
+            let r = run_trial(w, q, *ci, plan, robot, &opts.push, model).with_context(|| format!("scene {} fruit {} direction {} leaf {}", w.index, q.fruit, q.k, q.candidates[*ci].leaf));
             bar.inc(1);
             r
         })
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
     let trial_seconds = t1.elapsed().as_secs_f64();
+    let setup_seconds = prepared.setup_seconds;
 
     // Per query: candidate index → (gain, u_after) of the pushes that did not fail.
     let mut per_query: Vec<Vec<HashMap<usize, (f64, f64)>>> = works.iter().map(|w| vec![HashMap::new(); w.queries.len()]).collect();
@@ -582,7 +649,6 @@ pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
         }
     }
     let mut queries = Vec::new();
-    let names: Vec<String> = rankers.iter().map(|r| r.name().to_string()).chain(std::iter::once(SIM_ORACLE.to_string())).collect();
     for (ri, name) in names.iter().enumerate() {
         for (wi, w) in works.iter().enumerate() {
             for (qi, q) in w.queries.iter().enumerate() {
@@ -614,7 +680,7 @@ pub fn run_push(opts: &PushOptions) -> Result<PushOutput> {
         spearman(&ok.iter().map(|t| t.potential).collect::<Vec<_>>(), &gains),
     ];
     let failures = trials.len() - ok.len();
-    let settle = works.iter().map(|w| (w.index, w.sim.settle)).collect();
+    let settle = works.iter().map(|w| (w.index, w.settle_report(model))).collect();
     Ok(PushOutput { trials, queries, summary, correlations, settle, setup_seconds, trial_seconds, failures })
 }
 

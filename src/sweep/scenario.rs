@@ -53,6 +53,11 @@ pub struct PushSettings {
     pub queries_per_scene: usize,
     /// Name of the robot's tip link.
     pub tip_link: String,
+    /// Physics engine: `rapier` or `mujoco` (a build with `--features mujoco`); sweepable as
+    /// `"push.backend"`.
+    pub backend: crate::sim::Backend,
+    /// Leaf model: `chain` or `soft` (Rapier only); sweepable as `"push.leaf_model"`.
+    pub leaf_model: crate::sim::LeafModel,
 }
 
 impl Default for PushSettings {
@@ -66,6 +71,8 @@ impl Default for PushSettings {
             min_union: 0.3,
             queries_per_scene: 10,
             tip_link: crate::sim::robot::DEFAULT_TIP_LINK.to_string(),
+            backend: crate::sim::Backend::default(),
+            leaf_model: crate::sim::LeafModel::default(),
         }
     }
 }
@@ -82,6 +89,7 @@ impl PushSettings {
         o.push.push_distance = self.distance as f32;
         o.push.speed = self.speed as f32;
         o.push.hold = self.hold as f32;
+        o.model = crate::sim::PhysicsModel { backend: self.backend, leaf_model: self.leaf_model };
         o.progress = false;
         o
     }
@@ -249,6 +257,9 @@ impl Scenario {
             bail!("field `push.min_union`: {} is outside [0, 1]", p.min_union);
         }
         params.validate().map_err(|e| anyhow::anyhow!("field `push`: {e}"))?;
+        if p.enabled {
+            crate::sim::PhysicsModel { backend: p.backend, leaf_model: p.leaf_model }.check().map_err(|e| anyhow::anyhow!("field `push.backend`/`push.leaf_model`: {e}"))?;
+        }
         if !self.train.jitter.is_finite() || self.train.jitter > 0.05 {
             bail!("field `train.jitter`: {} must be at most 0.05 m (negative = the preset's)", self.train.jitter);
         }

@@ -2,6 +2,9 @@
 #![allow(dead_code)]
 
 use parry3d::math::Vec3;
+use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use sgdor::plant::builders::{self, FruitShapeParams, LeafShapeParams};
 use sgdor::plant::{BladeShape, FruitShape, Organ, OrganClass, OrganParams, PlacementStats, Scene};
 
@@ -89,3 +92,26 @@ pub fn one_leaf_scene() -> Scene {
     Scene { seed: 42, organs, stats: PlacementStats::default() }
 }
 
+
+/// Generates a labelled dataset of `scenes` default scenes into `dir/ds`.
+pub fn dataset(dir: &Path, scenes: u32, seed: u64) -> PathBuf {
+    let out = dir.join("ds");
+    let opts = GenerateOptions {
+        out: out.clone(),
+        scenes,
+        seed,
+        config: GeneratorConfig::default(),
+        val_fraction: 0.2,
+        force: false,
+        resume: false,
+        labels: true,
+        progress: false,
+    };
+    generate_dataset(&opts).unwrap();
+    out
+}
+
+/// Runs the `sgdor` binary.
+pub fn sgdor(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
+}

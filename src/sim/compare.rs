@@ -1,0 +1,397 @@
+//! `sgdor compare-backends`: the same trials under several physics models (Rapier chains,
+//! Rapier soft leaves, MuJoCo chains), and how far their results agree.
+//!
+//! The scenes are loaded, settled and planned once ([`prepare`]); every model then pushes
+//! exactly the same plans and is measured by the same re-render, so per-trial differences are
+//! differences in the physics alone. Outputs, in the output folder:
+//!
+//! * `<model>/trials.csv`, `<model>/queries.csv`, `<model>/summary.csv`: each model's run, in
+//!   `sgdor push`'s schema (model labels: `rapier-chain`, `rapier-soft`, `mujoco-chain`);
+//! * `pairs.csv`: one row per trial and pair of models: both gains and leaf angles and their
+//!   differences (b − a), and whether either failed;
+//! * `compare.csv`: one row per pair: trials both ran cleanly, mean gains, mean |Δgain|,
+//!   Pearson and Spearman correlation of the per-trial gains, the same for the leaf angle, and
+//!   Kendall's τ between the two models' orders of the rankers by mean gain@1;
+//! * `rankers.csv`: one row per ranker: mean gain@1 with its 95 % interval and its place
+//!   (1 = best) under each model.
+
+use super::backend::PhysicsModel;
+use super::trials::{prepare, queries_csv, run_model, spearman, summary_csv, trials_csv, PushOptions, PushOutput, TrialRow};
+use crate::util::write_atomic;
+use anyhow::{Context, Result};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// One model's run.
+#[derive(Clone, Debug)]
+pub struct ModelRun {
+    /// The physics model.
+    pub model: PhysicsModel,
+    /// Its outputs.
+    pub output: PushOutput,
+}
+
+/// One trial under two models (one row of `pairs.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairRow {
+    /// First model's label.
+    pub a: String,
+    /// Second model's label.
+    pub b: String,
+    /// Scene index.
+    pub scene: u32,
+    /// Fruit id.
+    pub fruit: u32,
+    /// Direction.
+    pub direction: usize,
+    /// Pushed leaf.
+    pub leaf: u32,
+    /// Gain under a.
+    pub gain_a: f64,
+    /// Gain under b.
+    pub gain_b: f64,
+    /// Largest leaf rotation under a, degrees.
+    pub angle_a: f64,
+    /// Largest leaf rotation under b, degrees.
+    pub angle_b: f64,
+    /// Whether the trial failed under a.
+    pub failed_a: bool,
+    /// Whether the trial failed under b.
+    pub failed_b: bool,
+}
+
+/// Agreement of two models (one row of `compare.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairSummary {
+    /// First model's label.
+    pub a: String,
+    /// Second model's label.
+    pub b: String,
+    /// Trials that ran cleanly under both.
+    pub trials: usize,
+    /// Trials that failed under a / under b.
+    pub failures: [usize; 2],
+    /// Mean gain under a and b over the clean trials.
+    pub mean_gain: [f64; 2],
+    /// Mean |gain_b − gain_a|.
+    pub mean_abs_gain_diff: f64,
+    /// Pearson correlation of the per-trial gains.
+    pub gain_pearson: Option<f64>,
+    /// Spearman correlation of the per-trial gains.
+    pub gain_spearman: Option<f64>,
+    /// Mean |angle_b − angle_a|, degrees.
+    pub mean_abs_angle_diff: f64,
+    /// Pearson correlation of the per-trial leaf angles.
+    pub angle_pearson: Option<f64>,
+    /// Kendall's τ between the orders of the rankers by mean gain@1 (sim-oracle excluded).
+    pub ranker_order_tau: Option<f64>,
+    /// Whether the two orders are identical.
+    pub same_ranker_order: bool,
+}
+
+/// Everything a comparison produced.
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    /// Each model's run, in the order asked.
+    pub runs: Vec<ModelRun>,
+    /// Per trial and pair.
+    pub pairs: Vec<PairRow>,
+    /// Per pair.
+    pub summary: Vec<PairSummary>,
+    /// Seconds loading, settling, planning and preparing the models.
+    pub setup_seconds: f64,
+}
+
+/// Pearson's r; `None` for fewer than 3 pairs or a constant side.
+pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.len() < 3 {
+        return None;
+    }
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
+}
+
+/// Kendall's τ-a between two orderings of the same items (each a list of item names, best
+/// first); `None` for fewer than 2 common items.
+pub fn kendall_tau(a: &[String], b: &[String]) -> Option<f64> {
+    let pos_b: HashMap<&String, usize> = b.iter().enumerate().map(|(i, x)| (x, i)).collect();
+    let common: Vec<usize> = a.iter().filter_map(|x| pos_b.get(x).copied()).collect();
+    let n = common.len();
+    if n < 2 {
+        return None;
+    }
+    let mut s = 0i64;
+    for i in 0..n {
+        for j in i + 1..n {
+            s += if common[i] < common[j] { 1 } else { -1 };
+        }
+    }
+    Some(s as f64 / (n * (n - 1) / 2) as f64)
+}
+
+/// Rankers (sim-oracle excluded) ordered by mean gain@1, best first; ties by name.
+pub fn ranker_order(out: &PushOutput) -> Vec<String> {
+    let mut v: Vec<(String, f64)> = out
+        .summary
+        .iter()
+        .filter(|r| r.ranker != super::trials::SIM_ORACLE)
+        .map(|r| (r.ranker.clone(), r.gain[0].map(|m| m.mean).unwrap_or(0.0)))
+        .collect();
+    v.sort_by(|x, y| y.1.total_cmp(&x.1).then_with(|| x.0.cmp(&y.0)));
+    v.into_iter().map(|x| x.0).collect()
+}
+
+fn key(t: &TrialRow) -> (u32, u32, usize, u32) {
+    (t.scene, t.fruit, t.direction, t.leaf)
+}
+
+/// Pairs the trials of two runs (same plans, so the same trial keys in the same order).
+pub fn pair_rows(a: &ModelRun, b: &ModelRun) -> Result<Vec<PairRow>> {
+    let ib: HashMap<_, &TrialRow> = b.output.trials.iter().map(|t| (key(t), t)).collect();
+    let mut rows = Vec::with_capacity(a.output.trials.len());
+    for ta in &a.output.trials {
+        let tb = ib.get(&key(ta)).with_context(|| format!("trial {:?} ran under {} but not under {}", key(ta), a.model.label(), b.model.label()))?;
+        rows.push(PairRow {
+            a: a.model.label(),
+            b: b.model.label(),
+            scene: ta.scene,
+            fruit: ta.fruit,
+            direction: ta.direction,
+            leaf: ta.leaf,
+            gain_a: ta.gain,
+            gain_b: tb.gain,
+            angle_a: ta.max_joint_deg,
+            angle_b: tb.max_joint_deg,
+            failed_a: ta.failure.is_some(),
+            failed_b: tb.failure.is_some(),
+        });
+    }
+    Ok(rows)
+}
+
+/// The agreement of two runs from their paired trials.
+pub fn pair_summary(a: &ModelRun, b: &ModelRun, rows: &[PairRow]) -> PairSummary {
+    let clean: Vec<&PairRow> = rows.iter().filter(|r| !r.failed_a && !r.failed_b).collect();
+    let ga: Vec<f64> = clean.iter().map(|r| r.gain_a).collect();
+    let gb: Vec<f64> = clean.iter().map(|r| r.gain_b).collect();
+    let aa: Vec<f64> = clean.iter().map(|r| r.angle_a).collect();
+    let ab: Vec<f64> = clean.iter().map(|r| r.angle_b).collect();
+    let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let (oa, ob) = (ranker_order(&a.output), ranker_order(&b.output));
+    PairSummary {
+        a: a.model.label(),
+        b: b.model.label(),
+        trials: clean.len(),
+        failures: [rows.iter().filter(|r| r.failed_a).count(), rows.iter().filter(|r| r.failed_b).count()],
+        mean_gain: [mean(&ga), mean(&gb)],
+        mean_abs_gain_diff: mean(&clean.iter().map(|r| (r.gain_b - r.gain_a).abs()).collect::<Vec<_>>()),
+        gain_pearson: pearson(&ga, &gb),
+        gain_spearman: spearman(&ga, &gb),
+        mean_abs_angle_diff: mean(&clean.iter().map(|r| (r.angle_b - r.angle_a).abs()).collect::<Vec<_>>()),
+        angle_pearson: pearson(&aa, &ab),
+        ranker_order_tau: kendall_tau(&oa, &ob),
+        same_ranker_order: oa == ob,
+    }
+}
+
+/// Runs the same trials under each of `models`. Nothing is written.
+pub fn compare_models(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Comparison> {
+    let mut uniq: Vec<PhysicsModel> = Vec::new();
+    for m in models {
+        if uniq.contains(m) {
+            anyhow::bail!("--model {}: named twice", m.label());
+        }
+        uniq.push(*m);
+    }
+    if uniq.len() < 2 {
+        anyhow::bail!("--model: name at least two physics models to compare");
+    }
+    let prepared = prepare(opts, &uniq)?;
+    let mut runs = Vec::new();
+    for &m in &uniq {
+        runs.push(ModelRun { model: m, output: run_model(opts, &prepared, m).with_context(|| format!("model {}", m.label()))? });
+    }
+    let mut pairs = Vec::new();
+    let mut summary = Vec::new();
+    for i in 0..runs.len() {
+        for j in i + 1..runs.len() {
+            let rows = pair_rows(&runs[i], &runs[j])?;
+            summary.push(pair_summary(&runs[i], &runs[j], &rows));
+            pairs.extend(rows);
+        }
+    }
+    Ok(Comparison { runs, pairs, summary, setup_seconds: prepared.setup_seconds })
+}
+
+fn opt6(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.6}")).unwrap_or_default()
+}
+
+/// `pairs.csv`.
+pub fn pairs_csv(rows: &[PairRow]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["model_a", "model_b", "scene", "fruit", "direction", "leaf", "gain_a", "gain_b", "gain_diff", "angle_a", "angle_b", "angle_diff", "failed_a", "failed_b"])?;
+    for r in rows {
+        w.write_record([
+            r.a.clone(),
+            r.b.clone(),
+            r.scene.to_string(),
+            r.fruit.to_string(),
+            r.direction.to_string(),
+            r.leaf.to_string(),
+            format!("{:.6}", r.gain_a),
+            format!("{:.6}", r.gain_b),
+            format!("{:.6}", r.gain_b - r.gain_a),
+            format!("{:.3}", r.angle_a),
+            format!("{:.3}", r.angle_b),
+            format!("{:.3}", r.angle_b - r.angle_a),
+            (r.failed_a as u8).to_string(),
+            (r.failed_b as u8).to_string(),
+        ])?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `compare.csv`.
+pub fn compare_csv(rows: &[PairSummary]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "model_a", "model_b", "trials", "failures_a", "failures_b", "mean_gain_a", "mean_gain_b", "mean_abs_gain_diff", "gain_pearson", "gain_spearman",
+        "mean_abs_angle_diff", "angle_pearson", "ranker_order_tau", "same_ranker_order",
+    ])?;
+    for r in rows {
+        w.write_record([
+            r.a.clone(),
+            r.b.clone(),
+            r.trials.to_string(),
+            r.failures[0].to_string(),
+            r.failures[1].to_string(),
+            format!("{:.6}", r.mean_gain[0]),
+            format!("{:.6}", r.mean_gain[1]),
+            format!("{:.6}", r.mean_abs_gain_diff),
+            opt6(r.gain_pearson),
+            opt6(r.gain_spearman),
+            format!("{:.3}", r.mean_abs_angle_diff),
+            opt6(r.angle_pearson),
+            opt6(r.ranker_order_tau),
+            (r.same_ranker_order as u8).to_string(),
+        ])?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `rankers.csv`: per ranker, gain@1 (mean, interval) and place under each model.
+pub fn rankers_csv(runs: &[ModelRun]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut header = vec!["ranker".to_string()];
+    for r in runs {
+        let l = r.model.label();
+        header.extend([format!("{l}_gain1"), format!("{l}_gain1_lo"), format!("{l}_gain1_hi"), format!("{l}_place")]);
+    }
+    w.write_record(&header)?;
+    let orders: Vec<Vec<String>> = runs.iter().map(|r| ranker_order(&r.output)).collect();
+    let Some(first) = runs.first() else { return w.into_inner().map_err(|e| anyhow::anyhow!("{e}")) };
+    for s in &first.output.summary {
+        let mut rec = vec![s.ranker.clone()];
+        for (r, order) in runs.iter().zip(&orders) {
+            let m = r.output.summary.iter().find(|x| x.ranker == s.ranker).and_then(|x| x.gain[0]);
+            match m {
+                Some(m) => rec.extend([format!("{:.6}", m.mean), format!("{:.6}", m.lo), format!("{:.6}", m.hi)]),
+                None => rec.extend([String::new(), String::new(), String::new()]),
+            }
+            rec.push(order.iter().position(|x| *x == s.ranker).map(|p| (p + 1).to_string()).unwrap_or_default());
+        }
+        w.write_record(&rec)?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Writes every output of a comparison into `out` (created if missing).
+pub fn write_comparison(out: &Path, c: &Comparison) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    for r in &c.runs {
+        let d = out.join(r.model.label());
+        std::fs::create_dir_all(&d).with_context(|| format!("{}: cannot create", d.display()))?;
+        write_atomic(&d.join("trials.csv"), &trials_csv(&r.output.trials)?)?;
+        write_atomic(&d.join("queries.csv"), &queries_csv(&r.output.queries)?)?;
+        write_atomic(&d.join("summary.csv"), &summary_csv(&r.output.summary, &r.output.correlations)?)?;
+    }
+    write_atomic(&out.join("pairs.csv"), &pairs_csv(&c.pairs)?)?;
+    write_atomic(&out.join("rankers.csv"), &rankers_csv(&c.runs)?)?;
+    write_atomic(&out.join("compare.csv"), &compare_csv(&c.summary)?)?;
+    Ok(())
+}
+
+/// The comparison as terminal tables.
+pub fn comparison_table(c: &Comparison) -> String {
+    let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+    let mut s = format!("{:<20}", "gain@1");
+    for r in &c.runs {
+        s += &format!(" {:>22}", r.model.label());
+    }
+    s += "\n";
+    if let Some(first) = c.runs.first() {
+        for row in &first.output.summary {
+            s += &format!("{:<20}", row.ranker);
+            for r in &c.runs {
+                let m = r.output.summary.iter().find(|x| x.ranker == row.ranker).and_then(|x| x.gain[0]);
+                s += &format!(" {:>22}", m.map(|m| format!("{:.3} [{:.3},{:.3}]", m.mean, m.lo, m.hi)).unwrap_or_else(|| "-".into()));
+            }
+            s += "\n";
+        }
+    }
+    for r in &c.runs {
+        s += &format!(
+            "{}: {} trials in {:.1} s ({:.1} trials/s), {} failed; ranker order {}\n",
+            r.model.label(),
+            r.output.trials.len(),
+            r.output.trial_seconds,
+            r.output.trials.len() as f64 / r.output.trial_seconds.max(1e-9),
+            r.output.failures,
+            ranker_order(&r.output).join(" > ")
+        );
+    }
+    for p in &c.summary {
+        s += &format!(
+            "{} vs {}: {} clean trials, mean gain {:.3} vs {:.3}, mean |Δgain| {:.3}, gain r {} (Spearman {}), mean |Δangle| {:.1}°, angle r {}, ranker-order τ {}{}\n",
+            p.a,
+            p.b,
+            p.trials,
+            p.mean_gain[0],
+            p.mean_gain[1],
+            p.mean_abs_gain_diff,
+            f(p.gain_pearson),
+            f(p.gain_spearman),
+            p.mean_abs_angle_diff,
+            f(p.angle_pearson),
+            f(p.ranker_order_tau),
+            if p.same_ranker_order { " (same order)" } else { "" }
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pearson_and_kendall_on_hand_cases() {
+        assert_eq!(pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]), Some(1.0));
+        assert_eq!(pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), Some(-1.0));
+        assert_eq!(pearson(&[1.0, 1.0, 1.0], &[3.0, 2.0, 1.0]), None);
+        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+        assert_eq!(kendall_tau(&s(&["a", "b", "c"]), &s(&["a", "b", "c"])), Some(1.0));
+        assert_eq!(kendall_tau(&s(&["a", "b", "c"]), &s(&["c", "b", "a"])), Some(-1.0));
+        // One swapped pair of three: (2 − 1) / 3.
+        assert!((kendall_tau(&s(&["a", "b", "c"]), &s(&["b", "a", "c"])).unwrap() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(kendall_tau(&s(&["a"]), &s(&["a"])), None);
+    }
+}
