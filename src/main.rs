@@ -351,7 +351,10 @@ fn run(cli: Cli) -> Result<()> {
             println!("{r}");
         }
         Command::Push(args) => sgdor::sim::cli::push_command(&args)?,
-        Command::CompareBackends(args) => sgdor::sim::cli::compare_command(&args)?,
+        Command::CompareBackends(args) => {
+            let c = sgdor::sim::cli::compare_command(&args)?;
+            sgdor::report::plots::draw_comparison(&args.trial.out, &c)?;
+        }
         Command::Bench { what: BenchCommand::Push(args) } => {
             for b in sgdor::sim::cli::bench_push(&args)? {
                 println!("{b}");

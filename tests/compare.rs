@@ -47,6 +47,10 @@ fn compare_backends_pairs_every_trial_and_its_summary_matches_the_runs() {
             assert_eq!(a[k], b[k], "same trial, same settled view ({k})");
         }
     }
+    for png in ["gain1-by-model.png", "gain-rapier-chain-vs-rapier-soft.png"] {
+        let bytes = std::fs::read(out.join(png)).unwrap_or_else(|e| panic!("{png}: {e}"));
+        assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 5000, "{png}: {} bytes", bytes.len());
+    }
     let pairs = table(&out.join("pairs.csv"));
     assert_eq!(pairs.len(), chain.len());
     for ((p, a), b) in pairs.iter().zip(&chain).zip(&soft) {

@@ -1,4 +1,4 @@
-//! PNG charts for sweep reports (plotters, drawn into an RGB buffer and encoded with `png`).
+//! PNG charts for sweep and backend-comparison reports (plotters, drawn into an RGB buffer and encoded with `png`).
 //!
 //! Text uses DejaVu Sans, embedded in the binary (its licence is beside the font file), so
 //! plots look the same on every machine and need no system fonts.
@@ -227,4 +227,32 @@ mod tests {
             assert!(bytes.len() > 5000, "{f} suspiciously small: {}", bytes.len());
         }
     }
+}
+
+/// Draws a backend comparison's plots into `out`: `gain1-by-model.png` (mean gain@1 per ranker
+/// under each physics model, with 95 % intervals) and one `gain-A-vs-B.png` scatter of the
+/// per-trial gains per pair of models (clean trials only).
+pub fn draw_comparison(out: &Path, c: &crate::sim::compare::Comparison) -> Result<()> {
+    let Some(first) = c.runs.first() else { return Ok(()) };
+    let ticks: Vec<String> = first.output.summary.iter().map(|s| s.ranker.clone()).collect();
+    let series: Vec<(String, Vec<Option<Estimate>>)> = c
+        .runs
+        .iter()
+        .map(|r| {
+            let points = ticks
+                .iter()
+                .map(|t| {
+                    r.output.summary.iter().find(|s| &s.ranker == t).and_then(|s| s.gain[0]).map(|m| Estimate { label: t.clone(), mean: m.mean, lo: m.lo, hi: m.hi })
+                })
+                .collect();
+            (r.model.label(), points)
+        })
+        .collect();
+    line_chart(&out.join("gain1-by-model.png"), "gain@1 per ranker and physics model", "ranker", "mean gain@1 (95 % CI)", &ticks, &series)?;
+    for p in &c.summary {
+        let pts: Vec<(f64, f64)> = c.pairs.iter().filter(|r| r.a == p.a && r.b == p.b && !r.failed_a && !r.failed_b).map(|r| (r.gain_a, r.gain_b)).collect();
+        let title = format!("per-trial gain: {} vs {} (r = {})", p.a, p.b, p.gain_pearson.map(|r| format!("{r:.2}")).unwrap_or_else(|| "-".into()));
+        scatter(&out.join(format!("gain-{}-vs-{}.png", p.a, p.b)), &title, &format!("gain, {}", p.a), &format!("gain, {}", p.b), &[(format!("{} trials", pts.len()), pts)])?;
+    }
+    Ok(())
 }

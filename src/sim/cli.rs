@@ -155,15 +155,15 @@ pub struct CompareArgs {
     pub models: Vec<String>,
 }
 
-/// Runs `sgdor compare-backends`.
-pub fn compare_command(args: &CompareArgs) -> Result<()> {
+/// Runs `sgdor compare-backends` and writes its CSVs; the caller draws the plots.
+pub fn compare_command(args: &CompareArgs) -> Result<super::compare::Comparison> {
     let opts = args.trial.options()?;
     let models = if args.models.is_empty() { available_models() } else { args.models.iter().map(|m| parse_model_label(m)).collect::<Result<Vec<_>>>()? };
     let c = compare_models(&opts, &models)?;
     write_comparison(&args.trial.out, &c)?;
     print!("{}", comparison_table(&c));
     eprintln!("setup {:.1} s; wrote {}", c.setup_seconds, args.trial.out.display());
-    Ok(())
+    Ok(c)
 }
 
 /// `sgdor bench push`.
