@@ -9,6 +9,7 @@
 //! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
+//! * [`mujoco`] (cargo feature `mujoco`): the same scene as MJCF, stepped by MuJoCo 3.17;
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`cli`]: `sgdor push` and `sgdor bench push`.
@@ -19,6 +20,8 @@ pub mod physics;
 pub mod robot;
 pub mod measure;
 pub mod push;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod trials;
 pub mod cli;
 
