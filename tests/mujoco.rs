@@ -8,7 +8,7 @@ use sgdor::cloud::{sample_scene, CloudConfig};
 use sgdor::occlusion::{label_zbuffer, LabelParams, SceneLabels};
 use sgdor::plant::{generate_scene, PlantConfig, Scene};
 use sgdor::sim::measure::Renderer;
-use sgdor::sim::mujoco::{MjOptions, MjScene, MjSettle};
+use sgdor::sim::mujoco::{FingerDrive, MjOptions, MjScene, MjSettle};
 use sgdor::sim::push::{execute, plan_push, PushParams, PushPlan};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
 use std::time::Instant;
@@ -69,6 +69,13 @@ fn mujoco_single_leaf_push_gains_what_rapier_gains() {
     );
     assert!((gr - gm).abs() < 0.1, "gain rapier {gr:.3} vs mujoco {gm:.3}");
     assert!(run.max_joint_deg > 10.0, "the push barely moved the leaf in MuJoCo ({}°)", run.max_joint_deg);
+    // The velocity-driven finger pushes the leaf the same way.
+    let driven = MjScene::build(&s.sim, &s.robot, &MjOptions { finger: FingerDrive::Driven, ..MjOptions::default() }).unwrap();
+    let dv = driven.execute(&s.sim, &s.robot, &s.plan, &params, 3);
+    assert!(dv.failure.is_none(), "{:?}", dv.failure);
+    let gd = gain(&s, &dv);
+    eprintln!("single leaf, driven finger: gain {gd:.3}, max joint {:.1} deg, max impulse {:.2e} N·s", dv.max_joint_deg, dv.max_impulse);
+    assert!(dv.touched && (gr - gd).abs() < 0.1, "driven finger: gain {gd:.3} vs rapier {gr:.3}");
 }
 
 fn generated() -> Scene {
@@ -184,7 +191,7 @@ fn mujoco_trial_rate_vs_rapier() {
     let robot = Robot::finger().unwrap();
     let cfg = CloudConfig::default();
     let params = PushParams::default();
-    let (mut t_r, mut t_m, mut n, mut fails_r, mut fails_m, mut dg) = (0.0f64, 0.0f64, 0usize, 0usize, 0usize, Vec::new());
+    let (mut t_r, mut t_m, mut n, mut fails_r, mut fails_m, mut fails_d, mut dg, mut dd) = (0.0f64, 0.0f64, 0usize, 0usize, 0usize, 0usize, Vec::new(), Vec::new());
     for seed in [7u64, 11] {
         let scene = generate_scene(&PlantConfig::default(), seed);
         let cloud = sample_scene(&scene, &cfg);
@@ -195,6 +202,7 @@ fn mujoco_trial_rate_vs_rapier() {
         let t0 = Instant::now();
         let mj = MjScene::build(&sim, &robot, &MjOptions::default()).unwrap();
         let build_m = t0.elapsed().as_secs_f64();
+        let driven = MjScene::build(&sim, &robot, &MjOptions { finger: FingerDrive::Driven, ..MjOptions::default() }).unwrap();
         let renderer = Renderer::new(&sim, &robot, &cfg);
         let ps = plans(&sim, &robot, &renderer, &labels, &params, 12);
         eprintln!("seed {seed}: {} organs, {} plans; build rapier {build_r:.2} s, mujoco {build_m:.2} s (settle {:.2} mm mean)", scene.organs.len(), ps.len(), mj.settle_report().mean_displacement * 1e3);
@@ -205,22 +213,32 @@ fn mujoco_trial_rate_vs_rapier() {
             let t0 = Instant::now();
             let m = mj.execute(&sim, &robot, plan, &params, *leaf);
             t_m += t0.elapsed().as_secs_f64();
+            let dv = driven.execute(&sim, &robot, plan, &params, *leaf);
             n += 1;
             fails_r += r.failure.is_some() as usize;
             fails_m += m.failure.is_some() as usize;
-            if r.failure.is_none() && m.failure.is_none() {
+            fails_d += dv.failure.is_some() as usize;
+            if r.failure.is_none() && m.failure.is_none() && dv.failure.is_none() {
                 let g = |run: &TrialRun| {
                     let before = renderer.render(&sim, &sim.world, *fruit, *d, None).unwrap().union();
                     before - renderer.render_posed(&sim, &run.posed, *fruit, *d, Some(run.robot_pose)).unwrap().union()
                 };
-                dg.push((g(&r), g(&m)));
+                let (gr, gm, gd) = (g(&r), g(&m), g(&dv));
+                eprintln!(
+                    "  seed {seed} fruit {fruit} leaf {leaf}: gain {gr:.3} / {gm:.3} / {gd:.3}, joint {:.1} / {:.1} / {:.1} deg, impulse {:.1e} / {:.1e} / {:.1e} N·s",
+                    r.max_joint_deg, m.max_joint_deg, dv.max_joint_deg, r.max_impulse, m.max_impulse, dv.max_impulse
+                );
+                dg.push((gr, gm));
+                dd.push((gr, gd));
             }
         }
     }
+    let driven_abs = dd.iter().map(|(a, b)| (a - b).abs()).sum::<f64>() / dd.len().max(1) as f64;
+    eprintln!("driven finger: failures {fails_d}, mean |Δgain| vs rapier {driven_abs:.3}");
     let mean_abs = dg.iter().map(|(a, b)| (a - b).abs()).sum::<f64>() / dg.len().max(1) as f64;
     let (mr, mm) = (dg.iter().map(|p| p.0).sum::<f64>() / dg.len().max(1) as f64, dg.iter().map(|p| p.1).sum::<f64>() / dg.len().max(1) as f64);
     eprintln!(
-        "{n} trials, one thread: rapier {:.1} trials/s, mujoco {:.1} trials/s; failures {fails_r} / {fails_m}; mean gain {mr:.3} / {mm:.3}, mean |Δgain| {mean_abs:.3}",
+        "{n} trials, one thread: rapier {:.1} trials/s, mujoco (mocap) {:.1} trials/s; failures {fails_r} / {fails_m}; mean gain {mr:.3} / {mm:.3}, mean |Δgain| {mean_abs:.3}",
         n as f64 / t_r,
         n as f64 / t_m
     );

@@ -5,7 +5,7 @@
 //! masses and springs rather than two independent derivations from the generated scene. See the
 //! [module docs](super) for the joint and contact mapping.
 
-use super::MjOptions;
+use super::{FingerDrive, MjOptions};
 use crate::sim::physics::{SimScene, PARK};
 use crate::sim::robot::Robot;
 use anyhow::{bail, Context, Result};
@@ -21,6 +21,10 @@ use std::fmt::Write;
 /// `contype₁ & conaffinity₂ || contype₂ & conaffinity₁`, so stem–stem, stem–finger and
 /// finger–finger never collide and everything else does: Rapier's four collision groups.
 pub const PLANT: u32 = 1;
+
+/// Mass of a [`FingerDrive::Driven`] finger, kg (10⁴ × a leaf: contacts barely move it within a
+/// step, and its pose is reset every step anyway).
+pub const DRIVEN_MASS: f64 = 10.0;
 
 /// The largest `ω·dt` a joint mode may have before it gets armature (see the module docs).
 pub const MAX_OMEGA_DT: f64 = 1.0;
@@ -170,11 +174,12 @@ pub fn ball_joint_xml(name: &str, anchor_local: Vec3, stiffness: f64, damping: f
 
 /// The `<option>`, `<compiler>` and `<size>` header every model of this backend uses.
 pub fn header(opts: &MjOptions) -> String {
-    // implicitfast: damping (and nothing else of ours) is integrated implicitly, which keeps the
-    // stiff, well-damped fruit joints stable at dt = 1/240; springs stay explicit (see docs).
-    // autoreset is disabled so that a blow-up stays visible to the checks in `trial`, and the
-    // contact time constant is 2·dt, MuJoCo's stiffest recommended value (its default 0.02 s let
-    // the finger sink ~3 mm into a 1 mm leaf hull before pushing it).
+    // implicitfast integrates joint damping implicitly, so the critically damped fruit joints
+    // add no step-size limit of their own; springs stay explicit (hence the armature rule in the
+    // module docs). autoreset is disabled so that a blow-up stays visible to the checks in
+    // `trial` instead of being replaced by the initial state. The contact time constant is 2·dt,
+    // the smallest MuJoCo's docs recommend: the stiffest contact it integrates stably, the
+    // closest to Rapier's rigid contacts against 1 mm thin leaf hulls.
     format!(
         concat!(
             r#"<compiler angle="radian" balanceinertia="true" inertiafromgeom="false"/>"#,
@@ -376,9 +381,17 @@ pub fn build(sim: &SimScene, robot: &Robot, opts: &MjOptions) -> Result<Mjcf> {
             }
         }
     }
-    // The finger: a mocap body in the tip-link frame, parked like Rapier's.
+    // The finger, in the tip-link frame, parked like Rapier's: a mocap body, or a heavy
+    // gravity-compensated free body whose pose and velocity `trial` sets every step.
     let finger = "finger".to_string();
-    writeln!(world, r#"<body name="{finger}" mocap="true" pos="{}">"#, v3(PARK))?;
+    match opts.finger {
+        FingerDrive::Mocap => writeln!(world, r#"<body name="{finger}" mocap="true" pos="{}">"#, v3(PARK))?,
+        FingerDrive::Driven => {
+            writeln!(world, r#"<body name="{finger}" pos="{}" gravcomp="1">"#, v3(PARK))?;
+            writeln!(world, r#"<freejoint name="{finger}"/>"#)?;
+            writeln!(world, r#"<inertial pos="0 0 0" mass="{m}" diaginertia="{i} {i} {i}"/>"#, m = DRIVEN_MASS, i = DRIVEN_MASS * 0.01)?;
+        }
+    }
     for (k, (shape, pose)) in robot.shapes.iter().enumerate() {
         geoms(shape.as_ref(), *pose, &format!("finger{k}"), &format!(r#"contype="0" conaffinity="{PLANT}" rgba="0.8 0.3 0.3 1""#), &mut assets, &mut world)
             .with_context(|| format!("robot {} tip shape {k}", robot.name))?;

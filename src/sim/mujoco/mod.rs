@@ -44,9 +44,16 @@
 //!   the fruit riding on that peduncle. Friction is [`crate::sim::physics::FRICTION`] (condim 3,
 //!   pyramidal cone); the contact time constant is `2·dt`.
 //! * **Finger.** A mocap body carrying the robot's tip shapes (sphere, capsule, cylinder,
-//!   box), moved along the same trajectory as Rapier's kinematic body, at the same times.
-//!   A mocap body is teleported, not velocity-driven: contacts see a moving geometry with zero
-//!   body velocity, where Rapier's kinematic body carries the finger's velocity into friction.
+//!   box), moved along the same trajectory as Rapier's kinematic body, at the same times
+//!   ([`FingerDrive::Mocap`], the default). A mocap body is teleported, not velocity-driven:
+//!   contacts see a moving geometry with zero body velocity, where Rapier's kinematic body
+//!   carries the finger's velocity into friction; on generated scenes this shows as larger
+//!   finger contact impulses and joint angles than Rapier's on some trials.
+//!   [`FingerDrive::Driven`] instead sets a heavy gravity-compensated free body's pose and
+//!   velocity every step (Rapier's kinematic model), which removes those spikes; on 24
+//!   generated-scene trials it did not bring the gains closer to Rapier's (mean |Δgain| 0.085
+//!   against 0.057 for the mocap finger, both dominated by a few trials where the leaf slips to
+//!   the other side of the finger in one engine only).
 //! * **Instability.** MuJoCo resets a diverged state and only warns; here autoreset is
 //!   disabled and every step is checked (warning counters for bad qpos/qvel/qacc and full
 //!   contact/constraint buffers, non-finite state, body speeds beyond
@@ -84,6 +91,18 @@ impl Default for MjSettle {
     }
 }
 
+/// How the finger follows the planned trajectory.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FingerDrive {
+    /// A mocap body, teleported to each step's pose (no body velocity in contacts).
+    #[default]
+    Mocap,
+    /// A heavy, gravity-compensated free body: each step its pose is set to the trajectory's and
+    /// its velocity to the one that reaches the next pose, like Rapier's kinematic body, so
+    /// contact friction sees the finger's motion.
+    Driven,
+}
+
 /// MuJoCo backend settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MjOptions {
@@ -96,6 +115,8 @@ pub struct MjOptions {
     pub settle: MjSettle,
     /// MuJoCo arena per `MjData` (contacts, constraints, solver), MiB.
     pub memory_mb: u32,
+    /// How the finger is moved.
+    pub finger: FingerDrive,
     /// An organ whose vertices all stay within this distance of their settled position is
     /// reported unmoved (`posed[i] = None`), metres.
     pub moved_tolerance: f32,
@@ -103,7 +124,7 @@ pub struct MjOptions {
 
 impl Default for MjOptions {
     fn default() -> Self {
-        Self { timestep: DT as f64, stiffness_scale: 1.0, settle: MjSettle::default(), memory_mb: 32, moved_tolerance: 1e-4 }
+        Self { timestep: DT as f64, stiffness_scale: 1.0, settle: MjSettle::default(), memory_mb: 32, finger: FingerDrive::Mocap, moved_tolerance: 1e-4 }
     }
 }
 
@@ -155,7 +176,9 @@ pub struct MjScene {
     /// Per Rapier joint: qpos address of its ball quaternion.
     joint_qpos: Vec<usize>,
     finger_body: usize,
-    finger_mocap: usize,
+    /// Mocap index ([`FingerDrive::Mocap`]) or qpos/qvel addresses of its free joint.
+    finger_mocap: Option<usize>,
+    finger_free: Option<(usize, usize)>,
     settled_qpos: Vec<f64>,
     settled_qvel: Vec<f64>,
     /// Per MuJoCo body id: settled pose.
@@ -170,6 +193,12 @@ pub struct MjScene {
 
 /// The per-trial state (borrows the shared model).
 pub(crate) type Data<'a> = MjData<&'a MjModel>;
+
+// Trials share one MjScene across rayon threads (each with its own MjData).
+const _: fn() = || {
+    fn shared<T: Send + Sync>() {}
+    shared::<MjScene>();
+};
 
 /// Quaternion at `q[a..a+4]` (MuJoCo's w, x, y, z) as a rotation.
 pub(crate) fn rot_at(q: &[f64], a: usize) -> Rotation {
@@ -201,7 +230,13 @@ impl MjScene {
         let body_id = |name: &str| model.name_to_id(MjtObjBase::mjOBJ_BODY, name).with_context(|| format!("mujoco: body {name} missing from the compiled model"));
         let body_ids = mjcf.bodies.iter().map(|b| body_id(&b.name)).collect::<Result<Vec<_>>>()?;
         let finger_body = body_id(&mjcf.finger)?;
-        let finger_mocap = usize::try_from(model.body_mocapid()[finger_body]).context("mujoco: the finger is not a mocap body")?;
+        let (finger_mocap, finger_free) = match opts.finger {
+            FingerDrive::Mocap => (Some(usize::try_from(model.body_mocapid()[finger_body]).context("mujoco: the finger is not a mocap body")?), None),
+            FingerDrive::Driven => {
+                let j = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &mjcf.finger).context("mujoco: the finger has no free joint")?;
+                (None, Some((model.jnt_qposadr()[j] as usize, model.jnt_dofadr()[j] as usize)))
+            }
+        };
         let joint_qpos = mjcf
             .joints
             .iter()
@@ -226,6 +261,7 @@ impl MjScene {
             joint_qpos,
             finger_body,
             finger_mocap,
+            finger_free,
             settled_qpos: Vec::new(),
             settled_qvel: Vec::new(),
             settled_pose: Vec::new(),

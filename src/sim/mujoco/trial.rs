@@ -55,10 +55,24 @@ impl Guard {
     }
 }
 
-fn set_mocap(data: &mut Data, mocap: usize, pose: Pose) {
-    let (t, r) = (pose.translation, pose.rotation);
-    data.mocap_pos_mut()[mocap] = [t.x as f64, t.y as f64, t.z as f64];
-    data.mocap_quat_mut()[mocap] = [r.w as f64, r.x as f64, r.y as f64, r.z as f64];
+impl MjScene {
+    /// Puts the finger at `pose`, moving toward `next` over one step.
+    fn set_finger(&self, data: &mut Data, pose: Pose, next: Pose) {
+        let (t, r) = (pose.translation, pose.rotation);
+        let (p, q) = ([t.x as f64, t.y as f64, t.z as f64], [r.w as f64, r.x as f64, r.y as f64, r.z as f64]);
+        if let Some(m) = self.finger_mocap {
+            data.mocap_pos_mut()[m] = p;
+            data.mocap_quat_mut()[m] = q;
+        }
+        if let Some((qa, va)) = self.finger_free {
+            data.qpos_mut()[qa..qa + 3].copy_from_slice(&p);
+            data.qpos_mut()[qa + 3..qa + 7].copy_from_slice(&q);
+            // Free joint: linear velocity in world axes, angular in the body frame.
+            let v = (next.translation - t) / self.opts.timestep as f32;
+            let w = (r.inverse() * next.rotation).normalize().to_scaled_axis() / self.opts.timestep as f32;
+            data.qvel_mut()[va..va + 6].copy_from_slice(&[v.x as f64, v.y as f64, v.z as f64, w.x as f64, w.y as f64, w.z as f64]);
+        }
+    }
 }
 
 impl MjScene {
@@ -85,7 +99,8 @@ impl MjScene {
         };
         data.qpos_mut().copy_from_slice(&self.settled_qpos);
         data.qvel_mut().copy_from_slice(&self.settled_qvel);
-        set_mocap(&mut data, self.finger_mocap, robot.tip_pose(plan.waypoints[0], rot));
+        let start = robot.tip_pose(plan.waypoints[0], rot);
+        self.set_finger(&mut data, start, start);
         data.kinematics();
 
         // Leg end times and step count exactly as push::drive computes them (f32).
@@ -107,6 +122,7 @@ impl MjScene {
         let mut failure = None;
         let mut done = 0;
         let mut last_good: Option<Vec<f64>> = None;
+        let mut prev_pose = start;
         for step in 1..=steps {
             let t = step as f32 * dt;
             let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len()) - 1;
@@ -117,7 +133,14 @@ impl MjScene {
             } else {
                 path[path.len() - 1].0
             };
-            set_mocap(&mut data, self.finger_mocap, robot.tip_pose(tcp, rot));
+            // Mocap: teleport to this step's pose, as Rapier's kinematic target. Driven: start the
+            // step at the previous pose with the velocity that reaches this one.
+            let target = robot.tip_pose(tcp, rot);
+            match self.finger_mocap {
+                Some(_) => self.set_finger(&mut data, target, target),
+                None => self.set_finger(&mut data, prev_pose, target),
+            }
+            prev_pose = target;
             data.step();
             done = step;
             if let Some(reason) = guard.check(&data) {
