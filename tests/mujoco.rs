@@ -128,6 +128,12 @@ fn mujoco_trials_are_bitwise_reproducible() {
     for r in &runs[1..] {
         assert!(bits(r) == bits(&runs[0]), "MuJoCo trial differs between runs");
     }
+    // One shared scene, trials on several threads at once (one MjData each): same bits.
+    use rayon::prelude::*;
+    let parallel: Vec<TrialRun> = (0..4).into_par_iter().map(|_| a.execute(&s.sim, &s.robot, &s.plan, &params, 3)).collect();
+    for r in &parallel {
+        assert!(bits(r) == bits(&runs[0]), "MuJoCo trial differs when run in parallel");
+    }
 }
 
 #[test]
