@@ -1,5 +1,5 @@
-//! One push trial in MuJoCo: a fresh `MjData` from the settled state, the finger's mocap body
-//! driven along the plan with exactly the leg times and step count of Rapier's `push::drive`,
+//! One push trial in MuJoCo: a fresh `MjData` from the settled state, the finger (mocap or
+//! velocity-driven body, [`super::FingerDrive`]) moved along the plan with exactly the leg times and step count of Rapier's `push::drive`,
 //! and a blow-up check after every step.
 
 use super::{body_pose, rot_at, Data, MjScene, BAD_WARNINGS};
