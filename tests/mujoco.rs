@@ -115,7 +115,9 @@ fn mujoco_trials_are_bitwise_reproducible() {
     let b = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
     assert_eq!(a.mjcf(), b.mjcf());
     let runs = [a.execute(&s.sim, &s.robot, &s.plan, &params, 3), a.execute(&s.sim, &s.robot, &s.plan, &params, 3), b.execute(&s.sim, &s.robot, &s.plan, &params, 3)];
-    let bits = |r: &TrialRun| -> (Vec<Option<Vec<[u32; 3]>>>, u32, u32, bool, usize) {
+    // Posed vertex bits, angle, impulse, touched, steps.
+    type Bits = (Vec<Option<Vec<[u32; 3]>>>, u32, u32, bool, usize);
+    let bits = |r: &TrialRun| -> Bits {
         (
             r.posed.iter().map(|p| p.as_ref().map(|vs| vs.iter().map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]).collect())).collect(),
             r.max_joint_deg.to_bits(),

@@ -303,10 +303,10 @@ pub fn build(sim: &SimScene, robot: &Robot, opts: &MjOptions) -> Result<Mjcf> {
         excluded.insert((a.min(b), a.max(b)));
     }
     for (ca, cb) in rest_overlaps(sim) {
-        if let (Some(&a), Some(&b)) = (collider_body.get(&ca), collider_body.get(&cb)) {
-            if a != b {
-                excluded.insert((a.min(b), a.max(b)));
-            }
+        if let (Some(&a), Some(&b)) = (collider_body.get(&ca), collider_body.get(&cb))
+            && a != b
+        {
+            excluded.insert((a.min(b), a.max(b)));
         }
     }
     // Nested pairs are already filtered by MuJoCo; listing them again is harmless but noisy.
@@ -346,7 +346,7 @@ pub fn build(sim: &SimScene, robot: &Robot, opts: &MjOptions) -> Result<Mjcf> {
         writeln!(world, r#"<body name="{}" pos="{}">"#, body.name, v3(body.rest.translation - parent_rest.translation))?;
         let rb = sim.world.bodies.get(body.rapier).with_context(|| format!("body {}: missing from the Rapier world", body.name))?;
         let mp = rb.mass_properties().local_mprops;
-        if !(mp.mass() > 0.0) {
+        if mp.mass().is_nan() || mp.mass() <= 0.0 {
             bail!("body {}: zero mass", body.name);
         }
         let i = mp.reconstruct_inertia_matrix();
