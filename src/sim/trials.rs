@@ -71,6 +71,9 @@ pub struct PushOptions {
     pub physics: PhysicsOptions,
     /// Engine and leaf model of the trials.
     pub model: PhysicsModel,
+    /// MuJoCo settings (time step, finger drive, settling).
+    #[cfg(feature = "mujoco")]
+    pub mujoco: super::mujoco::MjOptions,
     /// Show progress bars.
     pub progress: bool,
 }
@@ -91,6 +94,8 @@ impl PushOptions {
             push: PushParams::default(),
             physics: PhysicsOptions::default(),
             model: PhysicsModel::default(),
+            #[cfg(feature = "mujoco")]
+            mujoco: super::mujoco::MjOptions::default(),
             progress: false,
         }
     }
@@ -299,12 +304,17 @@ struct SceneWork {
     sim: SimScene,
     renderer: Renderer,
     queries: Vec<Query>,
+    /// The scene in MuJoCo, settled (only when a MuJoCo model runs).
+    #[cfg(feature = "mujoco")]
+    mujoco: Option<super::mujoco::MjScene>,
 }
 
 impl SceneWork {
     /// How well `model`'s settled scene reproduces the labelled geometry.
     fn settle_report(&self, model: PhysicsModel) -> SettleReport {
         match (model.backend, model.leaf_model) {
+            #[cfg(feature = "mujoco")]
+            (Backend::Mujoco, _) => self.mujoco.as_ref().map(|m| *m.settle_report()).unwrap_or(self.sim.settle),
             _ => self.sim.settle,
         }
     }
@@ -365,7 +375,14 @@ fn prepare_scene(opts: &PushOptions, index: u32, rankers: &[Box<dyn Ranker>], ro
         let plans = candidates.iter().enumerate().filter_map(|(ci, c)| plan_push(&renderer, &before, f.fruit, d, c.leaf, robot, &opts.push).map(|p| (ci, p))).collect();
         queries.push(Query { fruit: f.fruit, k, d, u_label: f.union[k] as f64, before, candidates, scores, plans });
     }
-    Ok(SceneWork { index, sim, renderer, queries })
+    Ok(SceneWork {
+        index,
+        sim,
+        renderer,
+        queries,
+        #[cfg(feature = "mujoco")]
+        mujoco: None,
+    })
 }
 
 /// Share of `after`'s silhouette newly covered by leaves other than `leaf`.
@@ -398,12 +415,30 @@ fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Ro
     match (model.backend, model.leaf_model) {
         (Backend::Rapier, LeafModel::Chain) => Ok(execute(&work.sim, robot, plan, params, leaf).trial_run(&work.sim)),
         (Backend::Rapier, LeafModel::Soft) => bail!("soft leaves: not prepared"),
-        (Backend::Mujoco, _) => bail!("mujoco: not prepared"),
+        #[cfg(feature = "mujoco")]
+        (Backend::Mujoco, LeafModel::Chain) => {
+            let mj = work.mujoco.as_ref().with_context(|| format!("scene {}: no MuJoCo model was prepared", work.index))?;
+            Ok(mj.execute(&work.sim, robot, plan, params, leaf))
+        }
+        (Backend::Mujoco, _) => {
+            model.check()?;
+            bail!("physics model {} cannot run", model.label())
+        }
     }
 }
 
 /// Builds what each physics model needs beyond the settled Rapier scene.
-fn prepare_models(_opts: &PushOptions, _work: &mut SceneWork, _robot: &Robot, _models: &[PhysicsModel]) -> Result<()> {
+fn prepare_models(opts: &PushOptions, work: &mut SceneWork, robot: &Robot, models: &[PhysicsModel]) -> Result<()> {
+    for m in models {
+        match (m.backend, m.leaf_model) {
+            #[cfg(feature = "mujoco")]
+            (Backend::Mujoco, LeafModel::Chain) if work.mujoco.is_none() => {
+                work.mujoco = Some(super::mujoco::MjScene::build(&work.sim, robot, &opts.mujoco).context("MuJoCo model")?);
+            }
+            _ => {}
+        }
+    }
+    let _ = (opts, robot);
     Ok(())
 }
 
