@@ -9,6 +9,7 @@
 //! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
+//! * [`soft`]: soft-body leaves (blade calibration against the chain's sag, soft trials);
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`cli`]: `sgdor push` and `sgdor bench push`.
@@ -19,6 +20,7 @@ pub mod physics;
 pub mod robot;
 pub mod measure;
 pub mod push;
+pub mod soft;
 pub mod trials;
 pub mod cli;
 

@@ -1,0 +1,245 @@
+//! Soft-body leaves: the single-leaf push agrees with the chain model, the leaf touches, moves
+//! and springs back, calibration hits its target sag at several mesh resolutions, the settled
+//! soft scene is the labelled one, trials repeat bitwise, and the damage proxy is live.
+
+use parry3d::math::Vec3;
+use sgdor::cloud::{sample_scene, CloudConfig};
+use sgdor::occlusion::{label_zbuffer, LabelParams};
+use sgdor::plant::{OrganClass, Scene};
+use sgdor::sim::measure::{Render, Renderer};
+use sgdor::sim::push::{execute, plan_push, PushParams, PushPlan};
+use sgdor::sim::soft::{SoftOptions, SoftScene};
+use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
+use std::collections::HashMap;
+
+mod common;
+use common::one_leaf_scene;
+
+const LEAF: u32 = 3;
+const FRUIT: u32 = 2;
+
+/// The single-leaf push of tests/push.rs: settled scene, renderer, the settled render and plan.
+struct Case {
+    sim: SimScene,
+    robot: Robot,
+    renderer: Renderer,
+    before: Render,
+    plan: PushPlan,
+    d: Vec3,
+    params: PushParams,
+}
+
+fn case(scene: &Scene) -> Case {
+    let cfg = CloudConfig::default();
+    let cloud = sample_scene(scene, &cfg);
+    let labels = label_zbuffer(scene, &cloud, &LabelParams::new(0.004)).unwrap();
+    let f = &labels.fruits[0];
+    let leaf = &f.candidates[0];
+    assert_eq!(leaf.leaf, LEAF);
+    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+    let robot = Robot::finger().unwrap();
+    let sim = SimScene::build(scene, &robot, &PhysicsOptions::default()).unwrap();
+    let renderer = Renderer::new(&sim, &robot, &cfg);
+    let d = f.frame.direction(k);
+    let before = renderer.render(&sim, &sim.world, FRUIT, d, None).unwrap();
+    let params = PushParams::default();
+    let plan = plan_push(&renderer, &before, FRUIT, d, LEAF, &robot, &params).expect("the leaf is in view");
+    Case { sim, robot, renderer, before, plan, d, params }
+}
+
+fn gain(c: &Case, run: &TrialRun) -> f64 {
+    let after = c.renderer.render_posed(&c.sim, &run.posed, FRUIT, c.d, Some(run.robot_pose)).unwrap();
+    c.before.union() - after.union()
+}
+
+#[test]
+fn soft_single_leaf_push_matches_the_chain_gain_touches_and_springs_back() {
+    let c = case(&one_leaf_scene());
+    let chain = execute(&c.sim, &c.robot, &c.plan, &c.params, LEAF).trial_run(&c.sim);
+    assert!(chain.failure.is_none(), "{:?}", chain.failure);
+    let soft = SoftScene::build(&c.sim, &[LEAF], &SoftOptions::default()).unwrap();
+    let cal = soft.calibrations()[0];
+    eprintln!("calibration: {cal:?} (error {:+.1} %)", 100.0 * cal.error());
+    let t0 = std::time::Instant::now();
+    let (run, back) = soft.execute_and_retract(&c.sim, &c.robot, &c.plan, &c.params, LEAF, FRUIT, 1.5);
+    eprintln!("soft trial + retract: {:.2} s, {} push steps", t0.elapsed().as_secs_f64(), run.steps);
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    assert_eq!(run.steps, chain.steps, "both models see the same finger motion");
+    assert!(run.touched, "the finger never touched the soft leaf");
+    assert!(run.max_impulse > 0.0);
+    assert!(run.max_joint_deg > 10.0, "the push barely moved the soft blade ({:.1}°)", run.max_joint_deg);
+    let (gc, gs) = (gain(&c, &chain), gain(&c, &run));
+    eprintln!(
+        "single leaf: gain chain {gc:.3} soft {gs:.3}; largest rotation chain {:.1}° soft {:.1}°; peak stress {:?}; {:.2} mm from rest after retracting",
+        chain.max_joint_deg,
+        run.max_joint_deg,
+        run.peak_stress,
+        back.unwrap_or(f32::NAN) * 1e3
+    );
+    assert!((gs - gc).abs() < 0.1, "soft gain {gs:.3} vs chain {gc:.3}");
+    let stress = run.peak_stress.expect("a soft leaf reports its peak stress");
+    assert!(stress.is_finite() && stress > 0.0, "peak stress {stress}");
+    let back = back.expect("the pushed leaf is soft");
+    assert!(back < 0.003, "soft blade {:.2} mm from rest 1.5 s after the finger left", back * 1e3);
+}
+
+#[test]
+fn soft_trials_are_bitwise_repeatable() {
+    let c = case(&one_leaf_scene());
+    let soft = SoftScene::build(&c.sim, &[LEAF], &SoftOptions::default()).unwrap();
+    let again = SoftScene::build(&c.sim, &[LEAF], &SoftOptions::default()).unwrap();
+    assert_eq!(soft.calibrations().iter().map(|k| k.scale.to_bits()).collect::<Vec<_>>(), again.calibrations().iter().map(|k| k.scale.to_bits()).collect::<Vec<_>>());
+    let a = soft.execute(&c.sim, &c.robot, &c.plan, &c.params, LEAF, FRUIT);
+    let b = again.execute(&c.sim, &c.robot, &c.plan, &c.params, LEAF, FRUIT);
+    let bits = |r: &TrialRun| -> Vec<u32> { r.posed.iter().flatten().flatten().flat_map(|v| v.to_array()).map(f32::to_bits).collect() };
+    assert!(!bits(&a).is_empty());
+    assert_eq!(bits(&a), bits(&b), "posed vertices differ");
+    assert_eq!(a.posed.iter().map(Option::is_some).collect::<Vec<_>>(), b.posed.iter().map(Option::is_some).collect::<Vec<_>>());
+    assert_eq!((a.max_impulse.to_bits(), a.max_joint_deg.to_bits(), a.steps, a.touched), (b.max_impulse.to_bits(), b.max_joint_deg.to_bits(), b.steps, b.touched));
+    assert_eq!(a.peak_stress.map(f32::to_bits), b.peak_stress.map(f32::to_bits));
+    assert_eq!(a.robot_pose, b.robot_pose);
+}
+
+#[test]
+fn soft_settled_leaf_reproduces_the_labelled_geometry() {
+    let c = case(&one_leaf_scene());
+    let soft = SoftScene::build(&c.sim, &[LEAF], &SoftOptions::default()).unwrap();
+    // A finger that stays far above the row for half a second: the soft blade sits still.
+    let far = Vec3::new(0.0, 0.0, 40.0);
+    let plan = PushPlan { waypoints: [far, far, far + Vec3::X * 0.01], ..c.plan };
+    let params = PushParams { hold: 0.5, ..c.params };
+    let run = soft.execute(&c.sim, &c.robot, &plan, &params, LEAF, FRUIT);
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    assert!(!run.touched);
+    let labelled = &c.sim.scene.organs[LEAF as usize].mesh.vertices;
+    let settled = run.posed[LEAF as usize].clone().unwrap_or_else(|| c.sim.posed_vertices(&c.sim.world, LEAF));
+    let max = labelled.iter().zip(&settled).map(|(a, b)| (*a - *b).length()).fold(0.0f32, f32::max);
+    eprintln!("settled soft leaf: largest vertex displacement from the labelled geometry {:.3} mm", max * 1e3);
+    assert!(max < 0.002, "settled soft leaf {:.2} mm from the labelled geometry", max * 1e3);
+}
+
+/// Splits every blade triangle of `leaf` into four (edge midpoints shared between triangles).
+fn refine_blade(scene: &mut Scene, leaf: usize) {
+    let mesh = &mut scene.organs[leaf].mesh;
+    let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+    let (mut faces, mut parts) = (Vec::new(), Vec::new());
+    let old = std::mem::take(&mut mesh.faces);
+    let old_parts = std::mem::take(&mut mesh.parts);
+    for (f, part) in old.into_iter().zip(old_parts) {
+        if part == 0 {
+            faces.push(f);
+            parts.push(part);
+            continue;
+        }
+        let mut m = [0u32; 3];
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            let e = (a.min(b), a.max(b));
+            m[k] = *mid.entry(e).or_insert_with(|| {
+                mesh.vertices.push((mesh.vertices[a as usize] + mesh.vertices[b as usize]) * 0.5);
+                (mesh.vertices.len() - 1) as u32
+            });
+        }
+        for t in [[f[0], m[0], m[2]], [m[0], f[1], m[1]], [m[2], m[1], f[2]], [m[0], m[1], m[2]]] {
+            faces.push(t);
+            parts.push(part);
+        }
+    }
+    mesh.faces = faces;
+    mesh.parts = parts;
+}
+
+#[test]
+fn soft_calibration_hits_the_target_sag_at_different_mesh_resolutions() {
+    let robot = Robot::finger().unwrap();
+    let opts = SoftOptions::default();
+    let mut seen = Vec::new();
+    for refine in [false, true] {
+        let mut scene = one_leaf_scene();
+        if refine {
+            refine_blade(&mut scene, LEAF as usize);
+        }
+        let sim = SimScene::build(&scene, &robot, &PhysicsOptions::default()).unwrap();
+        let soft = SoftScene::build(&sim, &[LEAF], &opts).unwrap();
+        let cal = soft.calibrations()[0];
+        eprintln!(
+            "{} particles ({} pinned): target {:.2} mm, reference sag {:.2} mm, calibrated {:.2} mm ({:+.1} %) at scale {:.3} (+{} substeps) after {} rounds, {:.0} leaf-steps/s",
+            cal.particles,
+            cal.pinned,
+            cal.target_sag * 1e3,
+            cal.reference_sag * 1e3,
+            cal.sag * 1e3,
+            100.0 * cal.error(),
+            cal.scale,
+            cal.extra_substeps,
+            cal.rounds,
+            cal.steps as f64 / cal.seconds
+        );
+        assert!(cal.error().abs() <= opts.calibration_tolerance, "{cal:?}");
+        seen.push(cal);
+    }
+    assert!(seen[1].particles > 2 * seen[0].particles, "the refined blade has more particles");
+}
+
+#[test]
+fn soft_options_are_validated() {
+    let c = case(&one_leaf_scene());
+    let bad = SoftOptions { tear_strain: 0.0, ..SoftOptions::default() };
+    assert!(SoftScene::build(&c.sim, &[LEAF], &bad).is_err());
+    let e = SoftScene::build(&c.sim, &[FRUIT], &SoftOptions::default()).err().unwrap();
+    assert!(format!("{e:#}").contains("not a leaf"), "{e:#}");
+}
+
+/// Trials/s of both leaf models on the same plans of generated scenes (`--ignored`).
+#[test]
+#[ignore]
+fn soft_vs_chain_trials_per_second() {
+    let robot = Robot::finger().unwrap();
+    let cfg = CloudConfig::default();
+    let params = PushParams::default();
+    let (mut t_chain, mut t_soft, mut t_cal, mut n, mut diffs) = (0.0f64, 0.0f64, 0.0f64, 0usize, Vec::new());
+    for seed in [1u64, 2] {
+        let scene = sgdor::plant::generate_scene(&sgdor::plant::PlantConfig::default(), seed);
+        let cloud = sample_scene(&scene, &cfg);
+        let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
+        let sim = SimScene::build(&scene, &robot, &PhysicsOptions::default()).unwrap();
+        let r = Renderer::new(&sim, &robot, &cfg);
+        let t = std::time::Instant::now();
+        let leaves: Vec<u32> = labels.fruits.iter().flat_map(|f| f.candidates.iter().take(2).map(|c| c.leaf)).collect();
+        let soft = SoftScene::build(&sim, &leaves, &SoftOptions::default()).unwrap();
+        t_cal += t.elapsed().as_secs_f64();
+        let cals = soft.calibrations();
+        let worst = cals.iter().map(|c| c.error().abs()).fold(0.0f32, f32::max);
+        eprintln!("seed {seed}: {} leaves of {} calibrated in {:.1} s, worst error {:.1} %", cals.len(), scene.organs_of(OrganClass::Leaf).count(), t.elapsed().as_secs_f64(), 100.0 * worst);
+        for f in labels.fruits.iter().take(3) {
+            for cand in f.candidates.iter().take(2) {
+                let k = (0..18).max_by(|&a, &b| cand.exclusive[a].total_cmp(&cand.exclusive[b])).unwrap();
+                let d = f.frame.direction(k);
+                let before = r.render(&sim, &sim.world, f.fruit, d, None).unwrap();
+                let Some(plan) = plan_push(&r, &before, f.fruit, d, cand.leaf, &robot, &params) else { continue };
+                let t = std::time::Instant::now();
+                let chain = execute(&sim, &robot, &plan, &params, cand.leaf).trial_run(&sim);
+                t_chain += t.elapsed().as_secs_f64();
+                let t = std::time::Instant::now();
+                let s = soft.execute(&sim, &robot, &plan, &params, cand.leaf, f.fruit);
+                t_soft += t.elapsed().as_secs_f64();
+                let g = |run: &TrialRun| before.union() - r.render_posed(&sim, &run.posed, f.fruit, d, Some(run.robot_pose)).unwrap().union();
+                eprintln!(
+                    "  fruit {} leaf {}: gain chain {:.3} soft {:.3}, soft leaves {}, peak stress {:?}, failure {:?}",
+                    f.fruit,
+                    cand.leaf,
+                    g(&chain),
+                    g(&s),
+                    soft.soft_leaves(&sim, f.fruit, cand.leaf).len(),
+                    s.peak_stress,
+                    s.failure
+                );
+                diffs.push(g(&s) - g(&chain));
+                n += 1;
+            }
+        }
+    }
+    let mean_abs = diffs.iter().map(|d| d.abs()).sum::<f64>() / diffs.len().max(1) as f64;
+    eprintln!("{n} trials: chain {:.2} trials/s, soft {:.2} trials/s (+ {t_cal:.1} s calibration); mean |gain difference| {mean_abs:.3}", n as f64 / t_chain, n as f64 / t_soft);
+    assert!(n > 0);
+}
