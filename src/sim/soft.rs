@@ -9,34 +9,47 @@
 //!
 //! # Choices, and why
 //!
-//! * **Petiole fixed, blade pinned to it.** A soft leaf's petiole segment is made a fixed body in
-//!   the trial world (at its settled pose) and the blade particles at the petiole junction are
-//!   pinned (kinematic, infinite mass). The alternative, `attach_particle` to a dynamic petiole,
-//!   was measured 3× softer than pinning (the point constraints give), and a dynamic petiole
-//!   would need its spring re-balanced once the blade's weight moves off its rigid chain. So a
-//!   soft leaf loses the petiole's own compliance (the chain's joint 0); its blade carries all of
-//!   its deflection, which the calibration below matches.
-//! * **Pinned particles**: the blade vertices within [`SoftOptions::pin_fraction`] × blade length
-//!   of the blade base (the chain's petiole → blade joint anchor), and any blade vertex that a
-//!   petiole face also uses; at least the three nearest the anchor (three non-collinear pins fix a
-//!   frame).
+//! * **Junction: blade attached to a sprung petiole** ([`Junction::Attached`], the default). The
+//!   petiole stays the chain's rigid segment on its spring to the stem (joint 0), and the blade's
+//!   base particles are attached to it by two-way point constraints (`attach_particle`), so a
+//!   push on the blade swings the whole leaf about its socket as in the chain. The petiole's
+//!   spring was pre-rotated against the whole leaf's weight; the weightless soft blade (below)
+//!   no longer loads it, so the petiole carries a constant force equal to the blade's weight at
+//!   the blade's centre of mass (what the chain's petiole → blade joint transmitted at rest).
+//!   [`Junction::Pinned`] instead fixes the petiole at its settled pose and pins the base
+//!   particles (kinematic): measured on the single-leaf push it lost joint 0's compliance and
+//!   the finger folded the blade's rim over itself (gain 0.27 against the chain's 0.54; attached:
+//!   0.53). Attached particles sag more than pinned ones at the same softness (7.9 against
+//!   1.4 mm on the 91-vertex test blade: with finite-mass base particles shape matching follows
+//!   the blade's rigid rotation about its base instead of resisting it); the calibration runs
+//!   with the same junction (attached to a fixed body), so it absorbs the difference.
+//! * **Attached (or pinned) particles**: the blade vertices within [`SoftOptions::pin_fraction`]
+//!   × blade length of the blade base, measured along the base → tip direction (the band spans
+//!   the blade's width, and at 10 % it holds at least two vertex rows of the generated grid: with
+//!   one row only, the blade hinged freely about that row's line, no dihedral crossing a
+//!   boundary row, and sagged 127 mm at any softness), plus any blade vertex a petiole face also
+//!   uses, and at least the three nearest the base.
 //! * **Masses**: lumped per vertex (a third of each adjacent triangle's area), scaled so the blade
 //!   weighs exactly what the chain's two blade segments weigh.
 //! * **Rest pose and gravity.** The generated geometry is the loaded shape. The chain model
 //!   pre-rotates its springs so that its settled scene is the labelled one; a soft body has no
 //!   pre-stress, so in trials the blade particles are **weightless** (particle gravity scale 0)
 //!   and the soft body's rest shape is the chain's settled blade: the settled soft scene is then
-//!   the settled chain scene exactly, and a push deforms the blade elastically about its observed
+//!   the settled chain scene (up to the attached petiole's small drift: 0.65 mm largest vertex
+//!   displacement from the labelled geometry on the test leaf), and a push deforms the blade elastically about its observed
 //!   shape, which is what the chain's pre-rotated springs do too (to first order). Gravity is on
 //!   only in the calibration.
+//! * **Reference softness** 600 / 1000 / 200 Hz (edge / bend / shape matching). The issue's
+//!   120 Hz edges let the finger stretch the blade near its base by 118 % and fold it
+//!   (largest face rotation 171°); at 600 Hz: 49°, and the same gain.
 //! * **Softness is a frequency.** Rapier's soft constraints take a natural frequency and damping
 //!   ratio per constraint family (normalised by the constraint's effective mass), not a modulus,
 //!   so the sag of a given blade depends on its mesh resolution and on the substeps (7.7/22/47 mm
 //!   at 79/107/173 vertices measured at one softness). Each blade is therefore **calibrated**:
 //!   its two bending frequencies (dihedral and shape matching) are the reference [`Softness`]'s
 //!   times one scale `s` (the edges keep the reference frequency: scaling them too let the finger
-//!   stretch the rim of a calibrated blade by > 100 % and fold it over); the blade's static tip sag under gravity (pinned, from its weightless rest shape)
-//!   is measured at `s = 1`, and `s` is updated by the power law `sag ∝ s^−p` (`p = 2` for an
+//!   stretch the rim of a calibrated blade by > 100 % and fold it over); the blade's static tip
+//!   sag under gravity (base held, from its weightless rest shape) is measured at `s = 1`, and `s` is updated by the power law `sag ∝ s^−p` (`p = 2` for an
 //!   unsaturated frequency-defined stiffness, `k ∝ f²`; from the second round on, `p` is the
 //!   slope measured between the last two rounds, clamped to [0.5, 4] because frequencies near the
 //!   substep rate saturate) until the sag is within [`SoftOptions::calibration_tolerance`] of the
@@ -50,8 +63,13 @@
 //!   blade base; the soft sag is that particle's displacement.
 //! * **Substeps**: the trial world's (the chain's [`super::physics::SOLVER_ITERATIONS`] solver
 //!   iterations, which are also Rapier's soft substeps), plus [`SoftOptions::extra_substeps`]
-//!   requested by the particles. The calibration runs with the same parameters, so the
-//!   calibrated scale is the one the trial sees.
+//!   requested by the particles. When stiffening no longer lowers the sag (measured slope
+//!   `p < 0.7` above the reference softness: the bending frequencies saturate at the substep
+//!   rate, as on a 325-vertex blade whose sag stalled at 21 mm against a 15.6 mm target), the
+//!   calibration doubles the blade's extra substeps (at least 4, at most
+//!   [`SoftOptions::max_extra_substeps`]) and goes on; [`LeafCalibration::extra_substeps`]
+//!   records them and the trial uses them. The calibration world has the trial world's
+//!   integration parameters, so the calibrated softness is the one a trial sees.
 //! * **Contacts**: the surface collider is in the leaf collision group, with the chain's friction
 //!   and the contact-pair filter hook. As for the chain, pairs that already touch in the rest pose
 //!   (a blade particle within the contact skin + 1 mm of another collider: its own petiole, a leaf
@@ -65,12 +83,16 @@
 //!   [`SoftOptions::tear_strain`]. Rapier only computes edge stress when tearing is on, so the
 //!   material gets a tear strain [`TEAR_SCALE`] times the requested one (no edge can stretch
 //!   10³ × 5 % without a blow-up being flagged first, so nothing tears) and the reported value is
-//!   multiplied back.
+//!   multiplied back. Edges shorter than a tenth of the mean edge (the 0.3 mm rungs of the base
+//!   and tip slivers) are left out: a fraction of a millimetre of give reads as > 100 % strain
+//!   there.
 //! * **Only leaves near the fruit are soft**: the pushed leaf, plus every calibrated leaf with a
 //!   blade vertex within [`SoftOptions::near_radius`] of the fruit's centre (soft steps cost ≈ 10×
 //!   a rigid segment's).
 //! * **`max_joint_deg`** for a soft leaf: the largest rotation of a blade triangle's normal away
-//!   from its settled direction.
+//!   from its settled direction, over the triangles of at least a tenth of the mean triangle
+//!   area (the 1 mm slivers the generator leaves at the blade's base and tip flip over at a
+//!   touch and would read ≈ 180°).
 //! * **Blow-ups**: as in [`super::push`] for rigid bodies (soft-frame proxies excluded: their
 //!   velocity is a fit), plus any non-finite particle, a particle faster than
 //!   [`super::push::MAX_LINEAR_SPEED`] or farther than [`RUNAWAY_DISTANCE`] from its rest
@@ -109,10 +131,10 @@ pub struct Softness {
 }
 
 impl Default for Softness {
-    /// 120 / 1000 / 200 Hz: gave a 22 mm tip sag on a 107-vertex blade at 4 substeps (a
-    /// starting point; every blade is calibrated from it).
+    /// 600 / 1000 / 200 Hz (edge / bend / shape matching; the bending pair is scaled per blade
+    /// by the calibration, the edges stay: see the module docs).
     fn default() -> Self {
-        Self { edge_hz: 120.0, bend_hz: 1000.0, shape_hz: 200.0, damping_ratio: 1.0 }
+        Self { edge_hz: 600.0, bend_hz: 1000.0, shape_hz: 200.0, damping_ratio: 1.0 }
     }
 }
 
@@ -247,7 +269,7 @@ pub struct LeafCalibration {
     pub organ: u32,
     /// Particles (blade vertices).
     pub particles: usize,
-    /// Pinned particles.
+    /// Particles held at the base (attached or pinned, per [`SoftOptions::junction`]).
     pub pinned: usize,
     /// Target tip sag, metres.
     pub target_sag: f32,
@@ -802,8 +824,9 @@ struct Watch {
     leaf_colliders: HashSet<ColliderHandle>,
     handles: Vec<SoftBodyHandle>,
     rest: Vec<Vec<Vec3>>,
-    /// The pushed blade: its soft body, faces and settled face normals.
-    pushed: Option<(SoftBodyHandle, Vec<[u32; 3]>, Vec<Vec3>)>,
+    /// The pushed blade: its soft body, faces and settled face normals, and the shortest edge
+    /// counted in the stress proxy.
+    pushed: Option<(SoftBodyHandle, Vec<[u32; 3]>, Vec<Vec3>, f32)>,
     max_impulse: f32,
     touched: bool,
     max_normal_deg: f32,
@@ -825,8 +848,17 @@ impl Watch {
             let l = &scene.leaves[scene.by_organ[&organ]];
             leaf_colliders.extend(sim.parts[sim.organ_parts[organ as usize][0]].colliders.iter().copied());
             leaf_colliders.extend(world.soft[handles[i]].meshes().map(|m| m.collider()));
-            let normals = l.faces.iter().map(|t| normal(&l.rest, t)).collect();
-            pushed_blade = Some((handles[i], l.faces.clone(), normals));
+            let area = |t: &[u32; 3]| {
+                let (a, b, c) = (l.rest[t[0] as usize], l.rest[t[1] as usize], l.rest[t[2] as usize]);
+                (b - a).cross(c - a).length()
+            };
+            let mean = l.faces.iter().map(area).sum::<f32>() / l.faces.len().max(1) as f32;
+            let faces: Vec<[u32; 3]> = l.faces.iter().copied().filter(|t| area(t) >= 0.1 * mean).collect();
+            let normals = faces.iter().map(|t| normal(&l.rest, t)).collect();
+            let sb = &world.soft[handles[i]];
+            let lengths: Vec<f32> = sb.edges().iter().filter(|e| e.kind == SoftBodyEdgeKind::Structural).map(|e| e.rest_length).collect();
+            let mean_edge = lengths.iter().sum::<f32>() / lengths.len().max(1) as f32;
+            pushed_blade = Some((handles[i], faces, normals, 0.1 * mean_edge));
         }
         Self {
             robot_colliders: sim.robot_colliders.clone(),
@@ -889,7 +921,7 @@ impl Watch {
                 }
             }
         }
-        if let Some((h, faces, normals)) = &self.pushed {
+        if let Some((h, faces, normals, min_edge)) = &self.pushed {
             let sb = &world.soft[*h];
             let p: Vec<Vec3> = sb.particle_positions().collect();
             for (t, n0) in faces.iter().zip(normals) {
@@ -900,7 +932,7 @@ impl Watch {
             }
             for e in sb.edges() {
                 let s = e.stress();
-                if s.is_finite() {
+                if s.is_finite() && e.rest_length >= *min_edge {
                     self.peak_stress = self.peak_stress.max(s);
                 }
             }
