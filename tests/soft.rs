@@ -183,11 +183,17 @@ fn soft_calibration_hits_the_target_sag_at_different_mesh_resolutions() {
 
 #[test]
 fn soft_options_are_validated() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<SoftScene>();
     let c = case(&one_leaf_scene());
     let bad = SoftOptions { tear_strain: 0.0, ..SoftOptions::default() };
     assert!(SoftScene::build(&c.sim, &[LEAF], &bad).is_err());
     let e = SoftScene::build(&c.sim, &[FRUIT], &SoftOptions::default()).err().unwrap();
     assert!(format!("{e:#}").contains("not a leaf"), "{e:#}");
+    // Pushing a leaf the scene did not calibrate is a failed trial, not a silent chain.
+    let none = SoftScene::build(&c.sim, &[], &SoftOptions::default()).unwrap();
+    let run = none.execute(&c.sim, &c.robot, &c.plan, &c.params, LEAF, FRUIT);
+    assert!(run.failure.as_deref().is_some_and(|f| f.contains("not calibrated")), "{:?}", run.failure);
 }
 
 /// Trials/s of both leaf models on the same plans of generated scenes (`--ignored`).
@@ -224,12 +230,20 @@ fn soft_vs_chain_trials_per_second() {
                 let s = soft.execute(&sim, &robot, &plan, &params, cand.leaf, f.fruit);
                 t_soft += t.elapsed().as_secs_f64();
                 let g = |run: &TrialRun| before.union() - r.render_posed(&sim, &run.posed, f.fruit, d, Some(run.robot_pose)).unwrap().union();
+                let moved = |run: &TrialRun| -> f32 {
+                    let rest = sim.posed_vertices(&sim.world, cand.leaf);
+                    run.posed[cand.leaf as usize].as_ref().map(|v| v.iter().zip(&rest).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max)).unwrap_or(0.0)
+                };
                 eprintln!(
-                    "  fruit {} leaf {}: gain chain {:.3} soft {:.3}, soft leaves {}, peak stress {:?}, failure {:?}",
+                    "  fruit {} leaf {}: gain chain {:.3} soft {:.3}, leaf moved chain {:.0} soft {:.0} mm, rotation chain {:.0}° soft {:.0}°, soft leaves {}, peak stress {:?}, failure {:?}",
                     f.fruit,
                     cand.leaf,
                     g(&chain),
                     g(&s),
+                    moved(&chain) * 1e3,
+                    moved(&s) * 1e3,
+                    chain.max_joint_deg,
+                    s.max_joint_deg,
                     soft.soft_leaves(&sim, f.fruit, cand.leaf).len(),
                     s.peak_stress,
                     s.failure

@@ -87,8 +87,9 @@
 //!   and tip slivers) are left out: a fraction of a millimetre of give reads as > 100 % strain
 //!   there.
 //! * **Only leaves near the fruit are soft**: the pushed leaf, plus every calibrated leaf with a
-//!   blade vertex within [`SoftOptions::near_radius`] of the fruit's centre (soft steps cost ≈ 10×
-//!   a rigid segment's).
+//!   blade vertex within [`SoftOptions::near_radius`] of the fruit's centre (a soft trial was
+//!   measured ≈ 9× slower than a chain trial with 2–4 soft leaves). A pushed leaf that was not
+//!   calibrated fails the trial rather than silently staying a chain.
 //! * **`max_joint_deg`** for a soft leaf: the largest rotation of a blade triangle's normal away
 //!   from its settled direction, over the triangles of at least a tenth of the mean triangle
 //!   area (the 1 mm slivers the generator leaves at the blade's base and tip flip over at a
@@ -484,7 +485,7 @@ fn measure_sag(params: &IntegrationParameters, blade: &Blade, softness: &Softnes
         steps += 1;
         let sb = &w.soft[h];
         if sb.particle_positions().any(|p| !p.is_finite()) {
-            bail!("soft leaves: blade blew up in calibration at scale {:.3}", softness.edge_hz);
+            bail!("soft leaves: blade blew up in calibration at bend frequency {:.0} Hz", softness.bend_hz);
         }
         // Static: no particle moving, after at least a quarter second.
         if steps as f32 * DT > 0.25 && sb.particle_velocities().all(|v| v.length() < opts.static_speed) {
@@ -641,7 +642,8 @@ impl SoftScene {
 
     /// The settled trial world with the soft leaves of `soft` in place of their blade chains, and
     /// the handles of their soft bodies (same order).
-    fn soft_world(&self, sim: &SimScene, soft: &[u32]) -> (World, Vec<SoftBodyHandle>, HashSet<(ColliderHandle, ColliderHandle)>) {
+    #[allow(clippy::type_complexity)]
+    fn soft_world(&self, sim: &SimScene, soft: &[u32]) -> Result<(World, Vec<SoftBodyHandle>, HashSet<(ColliderHandle, ColliderHandle)>)> {
         let mut w = sim.world.clone();
         let mut handles = Vec::with_capacity(soft.len());
         let mut excluded = HashSet::new();
@@ -678,7 +680,7 @@ impl SoftScene {
                 .friction(FRICTION)
                 .active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS);
             // The builder only fails on an empty mesh, which `blade_of` refused.
-            let Ok(b) = builder(&l.rest, &l.faces, &l.masses, &l.pinned, &l.softness, l.calibration.extra_substeps, &self.opts) else { continue };
+            let b = builder(&l.rest, &l.faces, &l.masses, &l.pinned, &l.softness, l.calibration.extra_substeps, &self.opts)?;
             let h = w.soft.insert(b.gravity_scale(0.0).surface_collider(template), &mut w.bodies, &mut w.colliders);
             if self.opts.junction == Junction::Attached {
                 if let Some(sb) = w.soft.get_mut(h) {
@@ -710,7 +712,7 @@ impl SoftScene {
                 }
             }
         }
-        (w, handles, excluded)
+        Ok((w, handles, excluded))
     }
 
     /// Executes `plan` pushing `leaf` for `fruit`, with the soft leaves of [`Self::soft_leaves`];
@@ -729,12 +731,25 @@ impl SoftScene {
 
     #[allow(clippy::too_many_arguments)]
     fn run(&self, sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32, fruit: u32, retract: Option<f32>) -> (TrialRun, Option<f32>) {
-        let soft = self.soft_leaves(sim, fruit, leaf);
-        let (mut world, handles, excluded) = self.soft_world(sim, &soft);
-        let filter = SoftFilter { base: &sim.filter, excluded };
         let rot = plan.rotation;
         let end_pose = robot.tip_pose(plan.waypoints[2], rot);
         let mut run = TrialRun { posed: Vec::new(), robot_pose: end_pose, failure: None, max_impulse: 0.0, max_joint_deg: 0.0, touched: false, steps: 0, peak_stress: None };
+        // A pushed leaf without a calibration would silently stay a chain: refuse the trial.
+        if !self.by_organ.contains_key(&leaf) {
+            run.failure = Some(format!("soft leaves: leaf {leaf} was not calibrated"));
+            run.posed = vec![None; sim.scene.organs.len()];
+            return (run, None);
+        }
+        let soft = self.soft_leaves(sim, fruit, leaf);
+        let (mut world, handles, excluded) = match self.soft_world(sim, &soft) {
+            Ok(x) => x,
+            Err(e) => {
+                run.failure = Some(format!("{e:#}"));
+                run.posed = vec![None; sim.scene.organs.len()];
+                return (run, None);
+            }
+        };
+        let filter = SoftFilter { base: &sim.filter, excluded };
         if let Mount::Gantry(g) = &robot.mount {
             for w in plan.waypoints {
                 if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
