@@ -235,7 +235,7 @@ fn soft_vs_chain_trials_per_second() {
                     run.posed[cand.leaf as usize].as_ref().map(|v| v.iter().zip(&rest).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max)).unwrap_or(0.0)
                 };
                 eprintln!(
-                    "  fruit {} leaf {}: gain chain {:.3} soft {:.3}, leaf moved chain {:.0} soft {:.0} mm, rotation chain {:.0}° soft {:.0}°, soft leaves {}, peak stress {:?}, failure {:?}",
+                    "  fruit {} leaf {}: gain chain {:.3} soft {:.3}, leaf moved chain {:.0} soft {:.0} mm, rotation chain {:.0}° soft {:.0}°, soft leaves {}, rest contacts {:?}, peak stress {:?}, failure {:?}",
                     f.fruit,
                     cand.leaf,
                     g(&chain),
@@ -245,6 +245,7 @@ fn soft_vs_chain_trials_per_second() {
                     chain.max_joint_deg,
                     s.max_joint_deg,
                     soft.soft_leaves(&sim, f.fruit, cand.leaf).len(),
+                    soft.rest_contact_organs(&sim, cand.leaf),
                     s.peak_stress,
                     s.failure
                 );

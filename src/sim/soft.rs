@@ -622,6 +622,17 @@ impl SoftScene {
         self.leaves.iter().map(|l| l.calibration).collect()
     }
 
+    /// The organs whose colliders `leaf`'s soft blade touches at rest (their contacts with it are
+    /// dropped), in organ order; empty if `leaf` was not calibrated.
+    pub fn rest_contact_organs(&self, sim: &SimScene, leaf: u32) -> Vec<u32> {
+        let Some(&i) = self.by_organ.get(&leaf) else { return Vec::new() };
+        let mut organs: Vec<u32> =
+            sim.parts.iter().filter(|p| p.colliders.iter().any(|c| self.leaves[i].excluded.contains(c))).map(|p| p.organ).collect();
+        organs.sort_unstable();
+        organs.dedup();
+        organs
+    }
+
     /// Calibrated softness of `leaf`, if it was calibrated.
     pub fn softness(&self, leaf: u32) -> Option<Softness> {
         self.by_organ.get(&leaf).map(|&i| self.leaves[i].softness)
