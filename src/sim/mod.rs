@@ -10,10 +10,11 @@
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
 //! * [`mujoco`] (cargo feature `mujoco`): the same scene as MJCF, stepped by MuJoCo 3.17;
+//! * [`soft`]: soft-body leaves (blade calibration against the chain's sag, soft trials);
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`compare`]: the same trials under several physics models, and their agreement;
-//! * [`cli`]: `sgdor push` and `sgdor bench push`.
+//! * [`cli`]: `sgdor push`, `sgdor compare-backends` and `sgdor bench push`.
 
 pub mod backend;
 pub mod leaf;
@@ -23,6 +24,7 @@ pub mod measure;
 pub mod push;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
+pub mod soft;
 pub mod trials;
 pub mod compare;
 pub mod cli;

@@ -71,6 +71,8 @@ pub struct PushOptions {
     pub physics: PhysicsOptions,
     /// Engine and leaf model of the trials.
     pub model: PhysicsModel,
+    /// Soft-leaf settings (softness, calibration, which leaves near the fruit are soft).
+    pub soft: super::soft::SoftOptions,
     /// MuJoCo settings (time step, finger drive, settling).
     #[cfg(feature = "mujoco")]
     pub mujoco: super::mujoco::MjOptions,
@@ -94,6 +96,7 @@ impl PushOptions {
             push: PushParams::default(),
             physics: PhysicsOptions::default(),
             model: PhysicsModel::default(),
+            soft: super::soft::SoftOptions::default(),
             #[cfg(feature = "mujoco")]
             mujoco: super::mujoco::MjOptions::default(),
             progress: false,
@@ -304,6 +307,8 @@ struct SceneWork {
     sim: SimScene,
     renderer: Renderer,
     queries: Vec<Query>,
+    /// Calibrated soft blades (only when the soft leaf model runs).
+    soft: Option<super::soft::SoftScene>,
     /// The scene in MuJoCo, settled (only when a MuJoCo model runs).
     #[cfg(feature = "mujoco")]
     mujoco: Option<super::mujoco::MjScene>,
@@ -380,6 +385,7 @@ fn prepare_scene(opts: &PushOptions, index: u32, rankers: &[Box<dyn Ranker>], ro
         sim,
         renderer,
         queries,
+        soft: None,
         #[cfg(feature = "mujoco")]
         mujoco: None,
     })
@@ -414,7 +420,10 @@ fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Ro
     let leaf = q.candidates[ci].leaf;
     match (model.backend, model.leaf_model) {
         (Backend::Rapier, LeafModel::Chain) => Ok(execute(&work.sim, robot, plan, params, leaf).trial_run(&work.sim)),
-        (Backend::Rapier, LeafModel::Soft) => bail!("soft leaves: not prepared"),
+        (Backend::Rapier, LeafModel::Soft) => {
+            let soft = work.soft.as_ref().with_context(|| format!("scene {}: no soft leaves were prepared", work.index))?;
+            Ok(soft.execute(&work.sim, robot, plan, params, leaf, q.fruit))
+        }
         #[cfg(feature = "mujoco")]
         (Backend::Mujoco, LeafModel::Chain) => {
             let mj = work.mujoco.as_ref().with_context(|| format!("scene {}: no MuJoCo model was prepared", work.index))?;
@@ -431,6 +440,14 @@ fn push_once(work: &SceneWork, q: &Query, ci: usize, plan: &PushPlan, robot: &Ro
 fn prepare_models(opts: &PushOptions, work: &mut SceneWork, robot: &Robot, models: &[PhysicsModel]) -> Result<()> {
     for m in models {
         match (m.backend, m.leaf_model) {
+            // Calibrating a blade costs about a second, so only the leaves some query pushes
+            // become soft (neighbours that are never pushed stay chains; see `soft`).
+            (Backend::Rapier, LeafModel::Soft) if work.soft.is_none() => {
+                let mut leaves: Vec<u32> = work.queries.iter().flat_map(|q| q.plans.iter().map(|(ci, _)| q.candidates[*ci].leaf)).collect();
+                leaves.sort_unstable();
+                leaves.dedup();
+                work.soft = Some(super::soft::SoftScene::build(&work.sim, &leaves, &opts.soft).context("soft leaves")?);
+            }
             #[cfg(feature = "mujoco")]
             (Backend::Mujoco, LeafModel::Chain) if work.mujoco.is_none() => {
                 work.mujoco = Some(super::mujoco::MjScene::build(&work.sim, robot, &opts.mujoco).context("MuJoCo model")?);
@@ -438,7 +455,7 @@ fn prepare_models(opts: &PushOptions, work: &mut SceneWork, robot: &Robot, model
             _ => {}
         }
     }
-    let _ = (opts, robot);
+    let _ = robot;
     Ok(())
 }
 
