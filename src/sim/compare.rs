@@ -11,7 +11,9 @@
 //!   differences (b − a), and whether either failed;
 //! * `compare.csv`: one row per pair: trials both ran cleanly, mean gains, mean |Δgain|,
 //!   Pearson and Spearman correlation of the per-trial gains, the same for the leaf angle, and
-//!   Kendall's τ between the two models' orders of the rankers by mean gain@1;
+//!   Kendall's τ between the two models' orders of the rankers by mean gain@1, and the same τ
+//!   over only the ranker pairs at least [`RESOLVED_GAIN_GAP`] apart under both (near-ties
+//!   cannot disagree);
 //! * `rankers.csv`: one row per ranker: mean gain@1 with its 95 % interval and its place
 //!   (1 = best) under each model.
 
@@ -87,7 +89,17 @@ pub struct PairSummary {
     pub ranker_order_tau: Option<f64>,
     /// Whether the two orders are identical.
     pub same_ranker_order: bool,
+    /// Kendall's τ over the ranker pairs whose mean gain@1 differ by at least
+    /// [`RESOLVED_GAIN_GAP`] under both models (rankers that nearly tie, e.g. two oracles picking
+    /// the same leaf almost always, cannot disagree here); `None` if no pair is resolved.
+    pub resolved_order_tau: Option<f64>,
+    /// Ranker pairs resolved under both models.
+    pub resolved_pairs: usize,
 }
+
+/// Smallest difference in mean gain@1 for a pair of rankers to count as ordered (not a tie) in
+/// [`PairSummary::resolved_order_tau`].
+pub const RESOLVED_GAIN_GAP: f64 = 0.01;
 
 /// Everything a comparison produced.
 #[derive(Clone, Debug)]
@@ -134,6 +146,30 @@ pub fn kendall_tau(a: &[String], b: &[String]) -> Option<f64> {
         }
     }
     Some(s as f64 / (n * (n - 1) / 2) as f64)
+}
+
+/// Mean gain@1 per ranker (sim-oracle excluded).
+fn ranker_gains(out: &PushOutput) -> HashMap<String, f64> {
+    out.summary.iter().filter(|r| r.ranker != super::trials::SIM_ORACLE).map(|r| (r.ranker.clone(), r.gain[0].map(|m| m.mean).unwrap_or(0.0))).collect()
+}
+
+/// Kendall's τ between two models' ranker gains over the pairs separated by at least `gap`
+/// under both, with the number of such pairs.
+pub fn resolved_tau(a: &HashMap<String, f64>, b: &HashMap<String, f64>, gap: f64) -> (Option<f64>, usize) {
+    let mut names: Vec<&String> = a.keys().filter(|k| b.contains_key(*k)).collect();
+    names.sort();
+    let (mut s, mut n) = (0i64, 0usize);
+    for i in 0..names.len() {
+        for j in i + 1..names.len() {
+            let da = a[names[i]] - a[names[j]];
+            let db = b[names[i]] - b[names[j]];
+            if da.abs() >= gap && db.abs() >= gap {
+                n += 1;
+                s += if (da > 0.0) == (db > 0.0) { 1 } else { -1 };
+            }
+        }
+    }
+    ((n > 0).then(|| s as f64 / n as f64), n)
 }
 
 /// Rankers (sim-oracle excluded) ordered by mean gain@1, best first; ties by name.
@@ -185,6 +221,7 @@ pub fn pair_summary(a: &ModelRun, b: &ModelRun, rows: &[PairRow]) -> PairSummary
     let ab: Vec<f64> = clean.iter().map(|r| r.angle_b).collect();
     let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
     let (oa, ob) = (ranker_order(&a.output), ranker_order(&b.output));
+    let (resolved_order_tau, resolved_pairs) = resolved_tau(&ranker_gains(&a.output), &ranker_gains(&b.output), RESOLVED_GAIN_GAP);
     PairSummary {
         a: a.model.label(),
         b: b.model.label(),
@@ -198,6 +235,8 @@ pub fn pair_summary(a: &ModelRun, b: &ModelRun, rows: &[PairRow]) -> PairSummary
         angle_pearson: pearson(&aa, &ab),
         ranker_order_tau: kendall_tau(&oa, &ob),
         same_ranker_order: oa == ob,
+        resolved_order_tau,
+        resolved_pairs,
     }
 }
 
@@ -264,7 +303,7 @@ pub fn compare_csv(rows: &[PairSummary]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "model_a", "model_b", "trials", "failures_a", "failures_b", "mean_gain_a", "mean_gain_b", "mean_abs_gain_diff", "gain_pearson", "gain_spearman",
-        "mean_abs_angle_diff", "angle_pearson", "ranker_order_tau", "same_ranker_order",
+        "mean_abs_angle_diff", "angle_pearson", "ranker_order_tau", "same_ranker_order", "resolved_order_tau", "resolved_pairs",
     ])?;
     for r in rows {
         w.write_record([
@@ -282,6 +321,8 @@ pub fn compare_csv(rows: &[PairSummary]) -> Result<Vec<u8>> {
             opt6(r.angle_pearson),
             opt6(r.ranker_order_tau),
             (r.same_ranker_order as u8).to_string(),
+            opt6(r.resolved_order_tau),
+            r.resolved_pairs.to_string(),
         ])?;
     }
     w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
@@ -360,7 +401,7 @@ pub fn comparison_table(c: &Comparison) -> String {
     }
     for p in &c.summary {
         s += &format!(
-            "{} vs {}: {} clean trials, mean gain {:.3} vs {:.3}, mean |Δgain| {:.3}, gain r {} (Spearman {}), mean |Δangle| {:.1}°, angle r {}, ranker-order τ {}{}\n",
+            "{} vs {}: {} clean trials, mean gain {:.3} vs {:.3}, mean |Δgain| {:.3}, gain r {} (Spearman {}), mean |Δangle| {:.1}°, angle r {}, ranker-order τ {}{}, τ over the {} ranker pairs {:.2} apart under both: {}\n",
             p.a,
             p.b,
             p.trials,
@@ -372,7 +413,10 @@ pub fn comparison_table(c: &Comparison) -> String {
             p.mean_abs_angle_diff,
             f(p.angle_pearson),
             f(p.ranker_order_tau),
-            if p.same_ranker_order { " (same order)" } else { "" }
+            if p.same_ranker_order { " (same order)" } else { "" },
+            p.resolved_pairs,
+            RESOLVED_GAIN_GAP,
+            f(p.resolved_order_tau)
         );
     }
     s
@@ -393,5 +437,12 @@ mod tests {
         // One swapped pair of three: (2 − 1) / 3.
         assert!((kendall_tau(&s(&["a", "b", "c"]), &s(&["b", "a", "c"])).unwrap() - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(kendall_tau(&s(&["a"]), &s(&["a"])), None);
+        // Near-ties do not count: a/b swap within the gap, c is far below both.
+        let g = |v: &[(&str, f64)]| v.iter().map(|(k, x)| (k.to_string(), *x)).collect::<HashMap<_, _>>();
+        let (a, b) = (g(&[("a", 0.120), ("b", 0.119), ("c", 0.02)]), g(&[("a", 0.118), ("b", 0.119), ("c", 0.01)]));
+        assert_eq!(resolved_tau(&a, &b, 0.01), (Some(1.0), 2));
+        let c = g(&[("a", 0.01), ("b", 0.119), ("c", 0.2)]);
+        assert_eq!(resolved_tau(&a, &c, 0.01), (Some(-1.0), 2));
+        assert_eq!(resolved_tau(&a, &a, 0.5), (None, 0));
     }
 }

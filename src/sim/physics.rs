@@ -220,6 +220,33 @@ pub struct SettleReport {
     pub awake: usize,
 }
 
+impl SettleReport {
+    /// Compares `posed` (per organ, its settled vertices) with the labelled geometry of `scene`.
+    pub fn measure(scene: &Scene, posed: &[Vec<Vec3>], steps: usize, awake: usize) -> Self {
+        let (mut sum, mut leaf_sum, mut max, mut count, mut leaf_count) = (0.0f64, 0.0f64, 0.0f64, 0usize, 0usize);
+        for (o, posed) in scene.organs.iter().zip(posed) {
+            for (a, b) in o.mesh.vertices.iter().zip(posed) {
+                let d = (*a - *b).length() as f64;
+                sum += d;
+                max = max.max(d);
+                count += 1;
+                if o.class == OrganClass::Leaf {
+                    leaf_sum += d;
+                    leaf_count += 1;
+                }
+            }
+        }
+        Self {
+            mean_displacement: if count > 0 { sum / count as f64 } else { 0.0 },
+            leaf_mean_displacement: if leaf_count > 0 { leaf_sum / leaf_count as f64 } else { 0.0 },
+            max_displacement: max,
+            vertices: count,
+            steps,
+            awake,
+        }
+    }
+}
+
 /// Settling schedule.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SettleOptions {
@@ -535,28 +562,8 @@ impl SimScene {
         steps += 1;
         self.settled_relative = (0..self.joints.len()).map(|j| self.relative_rotation(&self.world, j)).collect();
         // Displacement between labelled and settled geometry.
-        let (mut sum, mut leaf_sum, mut max, mut count, mut leaf_count) = (0.0f64, 0.0f64, 0.0f64, 0usize, 0usize);
-        for o in &self.scene.organs {
-            let posed = self.posed_vertices(&self.world, o.id);
-            for (a, b) in o.mesh.vertices.iter().zip(&posed) {
-                let d = (*a - *b).length() as f64;
-                sum += d;
-                max = max.max(d);
-                count += 1;
-                if o.class == OrganClass::Leaf {
-                    leaf_sum += d;
-                    leaf_count += 1;
-                }
-            }
-        }
-        self.settle = SettleReport {
-            mean_displacement: if count > 0 { sum / count as f64 } else { 0.0 },
-            leaf_mean_displacement: if leaf_count > 0 { leaf_sum / leaf_count as f64 } else { 0.0 },
-            max_displacement: max,
-            vertices: count,
-            steps,
-            awake: self.world.islands.active_bodies().count(),
-        };
+        let posed: Vec<Vec<Vec3>> = self.scene.organs.iter().map(|o| self.posed_vertices(&self.world, o.id)).collect();
+        self.settle = SettleReport::measure(&self.scene, &posed, steps, self.world.islands.active_bodies().count());
     }
 
     /// World positions of organ `organ`'s mesh vertices in `world`.

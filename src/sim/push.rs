@@ -244,13 +244,67 @@ fn sweep_direction(renderer: &Renderer, leaf: u32, p: (f32, f32), c: (f32, f32),
     if l > 1e-6 { (dir.0 / l, dir.1 / l) } else { (1.0, 0.0) }
 }
 
-/// Checks every body the solver touched for a blow-up.
-fn blow_up(world: &World, pipeline: &PhysicsPipeline) -> Option<String> {
+/// The finger's tool-point trajectory: straight legs at constant speed, then a hold. Every
+/// backend and leaf model steps the same trajectory, so they all see the same finger motion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FingerPath {
+    /// `(point, speed)`: the first point is the start (its speed unused), each later one ends a
+    /// leg travelled at its speed (m/s).
+    pub legs: Vec<(Vec3, f32)>,
+    /// End time of each leg (the first entry is 0), seconds.
+    pub times: Vec<f32>,
+    /// Hold at the last point, seconds.
+    pub hold: f32,
+}
+
+impl FingerPath {
+    /// A path through `legs`, holding `hold` seconds at the end.
+    pub fn new(legs: &[(Vec3, f32)], hold: f32) -> Self {
+        let mut times = vec![0.0f32];
+        for w in legs.windows(2) {
+            let t = times.last().copied().unwrap_or(0.0) + (w[1].0 - w[0].0).length() / w[1].1.max(1e-6);
+            times.push(t);
+        }
+        Self { legs: legs.to_vec(), times, hold }
+    }
+
+    /// The push of `plan`: start → approach end at the approach speed → sweep end at the sweep
+    /// speed, then the hold.
+    pub fn of_plan(plan: &PushPlan, params: &PushParams) -> Self {
+        Self::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed), (plan.waypoints[2], params.speed)], params.hold)
+    }
+
+    /// Steps of length `dt` that cover the motion and the hold.
+    pub fn steps(&self, dt: f32) -> usize {
+        ((self.times.last().copied().unwrap_or(0.0) + self.hold) / dt).ceil() as usize
+    }
+
+    /// The tool point at time `t`.
+    pub fn tcp_at(&self, t: f32) -> Vec3 {
+        let path = &self.legs;
+        let times = &self.times;
+        let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len().max(1)) - 1;
+        if leg + 1 < path.len() && t <= *times.last().unwrap_or(&0.0) {
+            let (a, b) = (path[leg].0, path[leg + 1].0);
+            let span = (times[leg + 1] - times[leg]).max(1e-9);
+            a.lerp(b, ((t - times[leg]) / span).clamp(0.0, 1.0))
+        } else {
+            path.last().map(|p| p.0).unwrap_or(Vec3::ZERO)
+        }
+    }
+}
+
+/// Checks every rigid body the solver touched for a blow-up (soft bodies' internal frames are
+/// left to the soft-leaf checks).
+pub fn blow_up(world: &World, pipeline: &PhysicsPipeline) -> Option<String> {
     if !pipeline.quarantine().is_empty() {
         return Some("rapier quarantined a non-finite body".to_string());
     }
     for h in world.islands.active_bodies() {
         let b = &world.bodies[h];
+        if b.is_soft_frame() {
+            continue;
+        }
         let (p, lv, av) = (b.position(), b.linvel(), b.angvel());
         if !(p.translation.is_finite() && p.rotation.is_finite() && lv.is_finite() && av.is_finite()) {
             return Some("non-finite body state".to_string());
@@ -270,26 +324,12 @@ fn blow_up(world: &World, pipeline: &PhysicsPipeline) -> Option<String> {
 fn drive(sim: &SimScene, world: &mut World, robot: &Robot, rot: Rotation, path: &[(Vec3, f32)], hold: f32, leaf: Option<u32>) -> (Option<String>, f32, f32, bool, usize) {
     let leaf_colliders: Vec<ColliderHandle> =
         leaf.map(|l| sim.organ_parts[l as usize].iter().flat_map(|&p| sim.parts[p].colliders.iter().copied()).collect()).unwrap_or_default();
-    // Leg end times.
-    let mut times = vec![0.0f32];
-    for w in path.windows(2) {
-        let t = times.last().copied().unwrap_or(0.0) + (w[1].0 - w[0].0).length() / w[1].1.max(1e-6);
-        times.push(t);
-    }
-    let total = times.last().copied().unwrap_or(0.0) + hold;
-    let steps = (total / DT).ceil() as usize;
+    let path = FingerPath::new(path, hold);
+    let steps = path.steps(DT);
     let mut pipeline = PhysicsPipeline::new();
     let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
     for step in 1..=steps {
-        let t = step as f32 * DT;
-        let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len().max(1)) - 1;
-        let tcp = if leg + 1 < path.len() && t <= *times.last().unwrap_or(&0.0) {
-            let (a, b) = (path[leg].0, path[leg + 1].0);
-            let span = (times[leg + 1] - times[leg]).max(1e-9);
-            a.lerp(b, ((t - times[leg]) / span).clamp(0.0, 1.0))
-        } else {
-            path.last().map(|p| p.0).unwrap_or(Vec3::ZERO)
-        };
+        let tcp = path.tcp_at(step as f32 * DT);
         if let Some(b) = world.bodies.get_mut(sim.robot_body) {
             b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
         }

@@ -102,7 +102,7 @@
 use super::backend::TrialRun;
 use super::leaf::{self, LEAF_AREAL_DENSITY};
 use super::physics::{SimScene, World, DT, FRICTION, G_FINGER, G_FRUIT, G_LEAF, G_STEM, GRAVITY};
-use super::push::{PushParams, PushPlan, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED};
+use super::push::{PushParams, PushPlan, MAX_LINEAR_SPEED};
 use super::robot::{Mount, Robot};
 use crate::plant::mesh::PART_PETIOLE;
 use crate::plant::OrganClass;
@@ -903,24 +903,8 @@ impl Watch {
     /// Records one step; `Some(reason)` on a blow-up.
     fn record(&mut self, world: &World, pipeline: &PhysicsPipeline) -> Option<String> {
         self.steps += 1;
-        if !pipeline.quarantine().is_empty() {
-            return Some("rapier quarantined a non-finite body".to_string());
-        }
-        for h in world.islands.active_bodies() {
-            let b = &world.bodies[h];
-            if b.is_soft_frame() {
-                continue;
-            }
-            let (p, lv, av) = (b.position(), b.linvel(), b.angvel());
-            if !(p.translation.is_finite() && p.rotation.is_finite() && lv.is_finite() && av.is_finite()) {
-                return Some("non-finite body state".to_string());
-            }
-            if lv.length() > MAX_LINEAR_SPEED {
-                return Some(format!("linear speed {:.1} m/s", lv.length()));
-            }
-            if av.length() > MAX_ANGULAR_SPEED {
-                return Some(format!("angular speed {:.0} rad/s", av.length()));
-            }
+        if let Some(reason) = super::push::blow_up(world, pipeline) {
+            return Some(reason);
         }
         for (h, rest) in self.handles.iter().zip(&self.rest) {
             let Some(sb) = world.soft.get(*h) else { return Some("a soft leaf vanished".to_string()) };
@@ -971,23 +955,9 @@ impl Watch {
 /// the first point) at the same leg times, then holds for `hold` seconds.
 #[allow(clippy::too_many_arguments)]
 fn drive(sim: &SimScene, world: &mut World, pipeline: &mut PhysicsPipeline, hooks: &dyn PhysicsHooks, robot: &Robot, rot: Rotation, path: &[(Vec3, f32)], hold: f32, watch: &mut Watch) -> Option<String> {
-    let mut times = vec![0.0f32];
-    for w in path.windows(2) {
-        let t = times.last().copied().unwrap_or(0.0) + (w[1].0 - w[0].0).length() / w[1].1.max(1e-6);
-        times.push(t);
-    }
-    let total = times.last().copied().unwrap_or(0.0) + hold;
-    let steps = (total / DT).ceil() as usize;
-    for step in 1..=steps {
-        let t = step as f32 * DT;
-        let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len().max(1)) - 1;
-        let tcp = if leg + 1 < path.len() && t <= *times.last().unwrap_or(&0.0) {
-            let (a, b) = (path[leg].0, path[leg + 1].0);
-            let span = (times[leg + 1] - times[leg]).max(1e-9);
-            a.lerp(b, ((t - times[leg]) / span).clamp(0.0, 1.0))
-        } else {
-            path.last().map(|p| p.0).unwrap_or(Vec3::ZERO)
-        };
+    let path = super::push::FingerPath::new(path, hold);
+    for step in 1..=path.steps(DT) {
+        let tcp = path.tcp_at(step as f32 * DT);
         if let Some(b) = world.bodies.get_mut(sim.robot_body) {
             b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
         }

@@ -334,27 +334,7 @@ impl MjScene {
         self.settled_qpos = qpos;
         self.settled_qvel = qvel;
         self.settled_pose = poses;
-        let (mut sum, mut leaf_sum, mut max, mut count, mut leaf_count) = (0.0f64, 0.0f64, 0.0f64, 0usize, 0usize);
-        for (o, posed) in sim.scene.organs.iter().zip(&self.settled_vertices) {
-            for (a, b) in o.mesh.vertices.iter().zip(posed) {
-                let d = (*a - *b).length() as f64;
-                sum += d;
-                max = max.max(d);
-                count += 1;
-                if o.class == OrganClass::Leaf {
-                    leaf_sum += d;
-                    leaf_count += 1;
-                }
-            }
-        }
-        self.settle = SettleReport {
-            mean_displacement: if count > 0 { sum / count as f64 } else { 0.0 },
-            leaf_mean_displacement: if leaf_count > 0 { leaf_sum / leaf_count as f64 } else { 0.0 },
-            max_displacement: max,
-            vertices: count,
-            steps,
-            awake,
-        };
+        self.settle = SettleReport::measure(&sim.scene, &self.settled_vertices, steps, awake);
         Ok(())
     }
 

@@ -4,7 +4,7 @@
 
 use super::{body_pose, rot_at, Data, MjScene, BAD_WARNINGS};
 use crate::sim::backend::TrialRun;
-use crate::sim::push::{PushParams, PushPlan, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED};
+use crate::sim::push::{FingerPath, PushParams, PushPlan, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED};
 use crate::sim::robot::{Mount, Robot};
 use crate::sim::physics::SimScene;
 use parry3d::math::{Pose, Rotation, Vec3};
@@ -103,16 +103,10 @@ impl MjScene {
         self.set_finger(&mut data, start, start);
         data.kinematics();
 
-        // Leg end times and step count exactly as push::drive computes them (f32).
-        let path = [(plan.waypoints[0], 0.0f32), (plan.waypoints[1], params.approach_speed), (plan.waypoints[2], params.speed)];
-        let mut times = vec![0.0f32];
-        for w in path.windows(2) {
-            let t = times.last().copied().unwrap_or(0.0) + (w[1].0 - w[0].0).length() / w[1].1.max(1e-6);
-            times.push(t);
-        }
+        // The same trajectory and step count as Rapier's push::drive.
+        let path = FingerPath::of_plan(plan, params);
         let dt = self.opts.timestep as f32;
-        let total = times.last().copied().unwrap_or(0.0) + params.hold;
-        let steps = (total / dt).ceil() as usize;
+        let steps = path.steps(dt);
 
         let leaf_bodies: Vec<usize> = self.organ_bodies.get(leaf as usize).cloned().unwrap_or_default();
         let leaf_joints: Vec<usize> = sim.organ_joints.get(leaf as usize).cloned().unwrap_or_default();
@@ -124,15 +118,7 @@ impl MjScene {
         let mut last_good: Option<Vec<f64>> = None;
         let mut prev_pose = start;
         for step in 1..=steps {
-            let t = step as f32 * dt;
-            let leg = times.iter().position(|&e| e >= t).unwrap_or(times.len()).clamp(1, path.len()) - 1;
-            let tcp = if leg + 1 < path.len() && t <= *times.last().unwrap_or(&0.0) {
-                let (a, b) = (path[leg].0, path[leg + 1].0);
-                let span = (times[leg + 1] - times[leg]).max(1e-9);
-                a.lerp(b, ((t - times[leg]) / span).clamp(0.0, 1.0))
-            } else {
-                path[path.len() - 1].0
-            };
+            let tcp = path.tcp_at(step as f32 * dt);
             // Mocap: teleport to this step's pose, as Rapier's kinematic target. Driven: start the
             // step at the previous pose with the velocity that reaches this one.
             let target = robot.tip_pose(tcp, rot);
