@@ -113,3 +113,33 @@ fn bad_physics_models_are_refused_in_one_line() {
         assert!(err.contains("--features mujoco"), "{err}");
     }
 }
+
+#[test]
+fn a_sweep_over_leaf_models_pushes_the_same_plants_with_each() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("lm.toml");
+    std::fs::write(
+        &p,
+        "name = \"lm\"\nseed = 3\nscenes = 1\nrankers = [\"oracle-exclusive\"]\n[plant.row]\nrows = 1\nstems_per_row = 2\n[push]\nqueries_per_scene = 2\n[sweep]\n\"push.leaf_model\" = [\"chain\", \"soft\"]\n",
+    )
+    .unwrap();
+    let out = t.path().join("out");
+    let o = sgdor(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let trials = table(&out.join("trials.csv"));
+    let by = |m: &str| trials.iter().filter(|r| r["push.leaf_model"] == m).collect::<Vec<_>>();
+    let (chain, soft) = (by("chain"), by("soft"));
+    assert!(!chain.is_empty(), "no chain trials");
+    assert_eq!(chain.len(), soft.len(), "same plants, same queries, same pushes");
+    for (a, b) in chain.iter().zip(&soft) {
+        for k in ["scene", "fruit", "direction", "leaf", "u_before"] {
+            assert_eq!(a[k], b[k], "{k}");
+        }
+        assert!(a["peak_stress"].is_empty(), "chains have no stress proxy");
+    }
+    assert!(soft.iter().any(|r| r["peak_stress"].parse::<f64>().is_ok_and(|s| s > 0.0)), "soft trials record the stress proxy");
+    let summary = table(&out.join("summary.csv"));
+    for m in ["chain", "soft"] {
+        assert!(summary.iter().any(|r| r["push.leaf_model"] == m && r["ranker"] == "oracle-exclusive"), "summary row for {m}");
+    }
+}
