@@ -390,12 +390,13 @@ pub fn comparison_table(c: &Comparison) -> String {
     }
     for r in &c.runs {
         s += &format!(
-            "{}: {} trials in {:.1} s ({:.1} trials/s), {} failed; ranker order {}\n",
+            "{}: {} trials in {:.1} s ({:.1} trials/s), {} failed; settled scenes {:.3} mm (mean vertex displacement) from the labelled geometry; ranker order {}\n",
             r.model.label(),
             r.output.trials.len(),
             r.output.trial_seconds,
             r.output.trials.len() as f64 / r.output.trial_seconds.max(1e-9),
             r.output.failures,
+            1000.0 * r.output.settle.iter().map(|(_, s)| s.mean_displacement).sum::<f64>() / r.output.settle.len().max(1) as f64,
             ranker_order(&r.output).join(" > ")
         );
     }
