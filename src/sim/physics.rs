@@ -91,6 +91,13 @@ impl PairFilter {
     pub fn is_empty(&self) -> bool {
         self.excluded.is_empty()
     }
+
+    /// The excluded collider pairs, in handle order (what other backends must exclude too).
+    pub fn pairs(&self) -> Vec<(ColliderHandle, ColliderHandle)> {
+        let mut v: Vec<_> = self.excluded.iter().copied().collect();
+        v.sort_by_key(|(a, b)| (a.into_raw_parts(), b.into_raw_parts()));
+        v
+    }
 }
 
 impl PhysicsHooks for PairFilter {

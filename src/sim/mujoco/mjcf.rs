@@ -10,7 +10,6 @@ use crate::sim::physics::{SimScene, PARK};
 use crate::sim::robot::Robot;
 use anyhow::{bail, Context, Result};
 use parry3d::math::{Pose, Rotation, Vec3};
-use parry3d::bounding_volume::BoundingVolume;
 use parry3d::shape::Shape;
 use rapier3d::prelude::{ColliderHandle, RigidBodyHandle};
 use std::collections::{BTreeSet, HashMap};
@@ -199,39 +198,6 @@ pub fn header(opts: &MjOptions) -> String {
     )
 }
 
-/// Pairs of Rapier colliders of different bodies that touch (or come within 1 mm) in the rest
-/// pose: the same test `physics::rest_overlaps` runs to fill [`SimScene::filter`], whose set is
-/// private; recomputed here on the same shapes at the same rest poses.
-fn rest_overlaps(sim: &SimScene) -> Vec<(ColliderHandle, ColliderHandle)> {
-    let rest_of: HashMap<RigidBodyHandle, Pose> = sim.parts.iter().map(|p| (p.body, p.rest)).collect();
-    let cols: Vec<(ColliderHandle, Pose, &rapier3d::geometry::Collider)> = sim
-        .world
-        .colliders
-        .iter()
-        .filter(|(h, _)| !sim.robot_colliders.contains(h))
-        .filter_map(|(h, c)| {
-            let body = c.parent()?;
-            let rest = rest_of.get(&body).copied().unwrap_or(Pose::IDENTITY);
-            Some((h, rest * c.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY), c))
-        })
-        .collect();
-    let aabbs: Vec<_> = cols.iter().map(|(_, p, c)| c.shape().compute_aabb(p)).collect();
-    let mut out = Vec::new();
-    for i in 0..cols.len() {
-        for j in i + 1..cols.len() {
-            let ((ha, pa, a), (hb, pb, b)) = (&cols[i], &cols[j]);
-            if a.parent() == b.parent() || !aabbs[i].intersects(&aabbs[j]) {
-                continue;
-            }
-            let overlap = parry3d::query::intersection_test(pa, a.shape(), pb, b.shape()).map(|r| r.intersecting).unwrap_or(true);
-            let close = overlap || parry3d::query::distance(pa, a.shape(), pb, b.shape()).map(|d| d.distance < 0.001).unwrap_or(false);
-            if close {
-                out.push((*ha, *hb));
-            }
-        }
-    }
-    out
-}
 
 /// Writes the MJCF of `sim` with `robot`'s tip as a mocap body parked at [`PARK`].
 pub fn build(sim: &SimScene, robot: &Robot, opts: &MjOptions) -> Result<Mjcf> {
@@ -302,7 +268,7 @@ pub fn build(sim: &SimScene, robot: &Robot, opts: &MjOptions) -> Result<Mjcf> {
         let (a, b) = (part_body[info.parent], part_body[info.child]);
         excluded.insert((a.min(b), a.max(b)));
     }
-    for (ca, cb) in rest_overlaps(sim) {
+    for (ca, cb) in sim.filter.pairs() {
         if let (Some(&a), Some(&b)) = (collider_body.get(&ca), collider_body.get(&cb))
             && a != b
         {
