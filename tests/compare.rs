@@ -96,6 +96,7 @@ fn bad_physics_models_are_refused_in_one_line() {
         (vec!["compare-backends", d, "--ranker", "random", "--out", o_s, "--model", "rapier-chain"], "at least two"),
         (vec!["compare-backends", d, "--ranker", "random", "--out", o_s, "--model", "rapier-chain", "--model", "rapier-chain"], "twice"),
         (vec!["compare-backends", d, "--ranker", "random", "--out", o_s, "--model", "rapier-chain", "--model", "havok-chain"], "havok"),
+        (vec!["push", d, "--ranker", "random", "--out", o_s, "--mujoco-finger", "telekinesis"], "--mujoco-finger"),
     ];
     for (args, needle) in cases {
         let o = sgdor(&args);

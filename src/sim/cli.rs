@@ -54,6 +54,11 @@ pub struct TrialArgs {
     /// Hold time before measuring, seconds.
     #[arg(long, default_value_t = 0.25)]
     pub hold: f32,
+    /// MuJoCo only: how its finger follows the trajectory: mocap (teleported body, MuJoCo's
+    /// usual way) or driven (a heavy body given the trajectory's velocity each step, as Rapier's
+    /// kinematic finger).
+    #[arg(long, default_value = "mocap")]
+    pub mujoco_finger: String,
 }
 
 impl TrialArgs {
@@ -68,6 +73,14 @@ impl TrialArgs {
         o.robot = self.robot.clone();
         o.tip_link = self.tip_link.clone();
         o.push = PushParams { push_distance: self.push_distance, speed: self.speed, hold: self.hold, ..PushParams::default() };
+        #[cfg(feature = "mujoco")]
+        {
+            o.mujoco.finger = self.mujoco_finger.parse().map_err(|e| anyhow::anyhow!("--mujoco-finger: {e}"))?;
+        }
+        #[cfg(not(feature = "mujoco"))]
+        if self.mujoco_finger != "mocap" {
+            anyhow::bail!("--mujoco-finger {}: this build has no MuJoCo backend (rebuild with `--features mujoco`)", self.mujoco_finger);
+        }
         o.progress = true;
         Ok(o)
     }

@@ -103,6 +103,17 @@ pub enum FingerDrive {
     Driven,
 }
 
+impl std::str::FromStr for FingerDrive {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "mocap" => Ok(FingerDrive::Mocap),
+            "driven" => Ok(FingerDrive::Driven),
+            _ => Err(format!("unknown finger drive '{s}' (mocap, driven)")),
+        }
+    }
+}
+
 /// MuJoCo backend settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MjOptions {
