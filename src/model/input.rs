@@ -192,8 +192,8 @@ pub fn sample_points(src: &SceneSource, n: usize, aug: Augment, seed: u64) -> Ve
                     }
                 }
             }
-            if aug.jitter > 0.0 {
-                let normal = Normal::new(0.0f32, aug.jitter as f32).unwrap_or_else(|_| Normal::new(0.0, 0.0).expect("σ = 0 is valid"));
+            // A non-finite σ (rejected by the config check anyway) means no jitter, not a panic.
+            if let Some(normal) = (aug.jitter > 0.0).then(|| Normal::new(0.0f32, aug.jitter as f32).ok()).flatten() {
                 for p in &mut out {
                     for c in p.iter_mut() {
                         *c += normal.sample(&mut rng);
