@@ -14,45 +14,11 @@ use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
 use std::time::Instant;
 
 mod common;
-use common::one_leaf_scene;
-
-/// The single-leaf setup of tests/push.rs: fruit 2, leaf 3, the direction in which the leaf
-/// hides most of the fruit, planned in Rapier's settled render.
-struct OneLeaf {
-    sim: SimScene,
-    robot: Robot,
-    renderer: Renderer,
-    plan: PushPlan,
-    d: Vec3,
-    u_before: f64,
-}
-
-fn one_leaf() -> OneLeaf {
-    let scene = one_leaf_scene();
-    let cfg = CloudConfig::default();
-    let cloud = sample_scene(&scene, &cfg);
-    let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
-    let f = &labels.fruits[0];
-    let leaf = &f.candidates[0];
-    assert_eq!(leaf.leaf, 3);
-    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
-    let robot = Robot::finger().unwrap();
-    let sim = SimScene::build(&scene, &robot, &PhysicsOptions::default()).unwrap();
-    let renderer = Renderer::new(&sim, &robot, &cfg);
-    let d = f.frame.direction(k);
-    let before = renderer.render(&sim, &sim.world, 2, d, None).unwrap();
-    let plan = plan_push(&renderer, &before, 2, d, 3, &robot, &PushParams::default()).expect("the leaf is in view");
-    OneLeaf { sim, robot, renderer, plan, d, u_before: before.union() }
-}
-
-fn gain(s: &OneLeaf, run: &TrialRun) -> f64 {
-    let after = s.renderer.render_posed(&s.sim, &run.posed, 2, s.d, Some(run.robot_pose)).unwrap();
-    s.u_before - after.union()
-}
+use common::{one_leaf_case, one_leaf_scene};
 
 #[test]
 fn mujoco_single_leaf_push_gains_what_rapier_gains() {
-    let s = one_leaf();
+    let s = one_leaf_case(&one_leaf_scene());
     let params = PushParams::default();
     let rapier = execute(&s.sim, &s.robot, &s.plan, &params, 3).trial_run(&s.sim);
     assert!(rapier.failure.is_none(), "{:?}", rapier.failure);
@@ -62,7 +28,7 @@ fn mujoco_single_leaf_push_gains_what_rapier_gains() {
     assert!(run.touched, "the finger never touched the leaf in MuJoCo");
     assert_eq!(run.steps, rapier.steps, "both backends step the same trajectory");
     assert!(run.posed[3].is_some(), "the pushed leaf did not move");
-    let (gr, gm) = (gain(&s, &rapier), gain(&s, &run));
+    let (gr, gm) = (s.gain(&rapier), s.gain(&run));
     eprintln!(
         "single leaf: gain rapier {gr:.3}, mujoco {gm:.3}; max joint {:.1} / {:.1} deg; max impulse {:.2e} / {:.2e} N·s",
         rapier.max_joint_deg, run.max_joint_deg, rapier.max_impulse, run.max_impulse
@@ -73,7 +39,7 @@ fn mujoco_single_leaf_push_gains_what_rapier_gains() {
     let driven = MjScene::build(&s.sim, &s.robot, &MjOptions { finger: FingerDrive::Driven, ..MjOptions::default() }).unwrap();
     let dv = driven.execute(&s.sim, &s.robot, &s.plan, &params, 3);
     assert!(dv.failure.is_none(), "{:?}", dv.failure);
-    let gd = gain(&s, &dv);
+    let gd = s.gain(&dv);
     eprintln!("single leaf, driven finger: gain {gd:.3}, max joint {:.1} deg, max impulse {:.2e} N·s", dv.max_joint_deg, dv.max_impulse);
     assert!(dv.touched && (gr - gd).abs() < 0.1, "driven finger: gain {gd:.3} vs rapier {gr:.3}");
 }
@@ -109,7 +75,7 @@ fn mujoco_settles_onto_the_labelled_geometry() {
 
 #[test]
 fn mujoco_trials_are_bitwise_reproducible() {
-    let s = one_leaf();
+    let s = one_leaf_case(&one_leaf_scene());
     let params = PushParams::default();
     let a = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
     let b = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
@@ -140,7 +106,7 @@ fn mujoco_trials_are_bitwise_reproducible() {
 
 #[test]
 fn mujoco_blow_up_is_a_failure_not_a_result() {
-    let s = one_leaf();
+    let s = one_leaf_case(&one_leaf_scene());
     let params = PushParams::default();
     // Springs 10⁹ × stiffer at a 50 ms step: the explicit spring integration diverges at once.
     // No settling, so the divergence happens in the trial itself.

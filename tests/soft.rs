@@ -6,51 +6,17 @@ use parry3d::math::Vec3;
 use sgdor::cloud::{sample_scene, CloudConfig};
 use sgdor::occlusion::{label_zbuffer, LabelParams};
 use sgdor::plant::{OrganClass, Scene};
-use sgdor::sim::measure::{Render, Renderer};
+use sgdor::sim::measure::Renderer;
 use sgdor::sim::push::{execute, plan_push, PushParams, PushPlan};
 use sgdor::sim::soft::{SoftOptions, SoftScene};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
 use std::collections::HashMap;
 
 mod common;
-use common::one_leaf_scene;
+use common::{one_leaf_case as case, one_leaf_scene, ONE_LEAF, ONE_LEAF_FRUIT};
 
-const LEAF: u32 = 3;
-const FRUIT: u32 = 2;
-
-/// The single-leaf push of tests/push.rs: settled scene, renderer, the settled render and plan.
-struct Case {
-    sim: SimScene,
-    robot: Robot,
-    renderer: Renderer,
-    before: Render,
-    plan: PushPlan,
-    d: Vec3,
-    params: PushParams,
-}
-
-fn case(scene: &Scene) -> Case {
-    let cfg = CloudConfig::default();
-    let cloud = sample_scene(scene, &cfg);
-    let labels = label_zbuffer(scene, &cloud, &LabelParams::new(0.004)).unwrap();
-    let f = &labels.fruits[0];
-    let leaf = &f.candidates[0];
-    assert_eq!(leaf.leaf, LEAF);
-    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
-    let robot = Robot::finger().unwrap();
-    let sim = SimScene::build(scene, &robot, &PhysicsOptions::default()).unwrap();
-    let renderer = Renderer::new(&sim, &robot, &cfg);
-    let d = f.frame.direction(k);
-    let before = renderer.render(&sim, &sim.world, FRUIT, d, None).unwrap();
-    let params = PushParams::default();
-    let plan = plan_push(&renderer, &before, FRUIT, d, LEAF, &robot, &params).expect("the leaf is in view");
-    Case { sim, robot, renderer, before, plan, d, params }
-}
-
-fn gain(c: &Case, run: &TrialRun) -> f64 {
-    let after = c.renderer.render_posed(&c.sim, &run.posed, FRUIT, c.d, Some(run.robot_pose)).unwrap();
-    c.before.union() - after.union()
-}
+const LEAF: u32 = ONE_LEAF;
+const FRUIT: u32 = ONE_LEAF_FRUIT;
 
 #[test]
 fn soft_single_leaf_push_matches_the_chain_gain_touches_and_springs_back() {
@@ -68,7 +34,7 @@ fn soft_single_leaf_push_matches_the_chain_gain_touches_and_springs_back() {
     assert!(run.touched, "the finger never touched the soft leaf");
     assert!(run.max_impulse > 0.0);
     assert!(run.max_joint_deg > 10.0, "the push barely moved the soft blade ({:.1}°)", run.max_joint_deg);
-    let (gc, gs) = (gain(&c, &chain), gain(&c, &run));
+    let (gc, gs) = (c.gain(&chain), c.gain(&run));
     eprintln!(
         "single leaf: gain chain {gc:.3} soft {gs:.3}; largest rotation chain {:.1}° soft {:.1}°; peak stress {:?}; {:.2} mm from rest after retracting",
         chain.max_joint_deg,

@@ -1,6 +1,6 @@
 //! `sgdor bench ...`: throughput benchmarks that print their figures.
 
-use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use crate::dataset::{generate_dataset, GenerateOptions};
 use anyhow::Result;
 use std::time::Instant;
 
@@ -39,17 +39,7 @@ impl GenerateBench {
 /// timing the whole run.
 pub fn bench_generate(scenes: u32, seed: u64, labels: bool) -> Result<GenerateBench> {
     let dir = tempfile::tempdir()?;
-    let opts = GenerateOptions {
-        out: dir.path().join("ds"),
-        scenes,
-        seed,
-        config: GeneratorConfig::default(),
-        val_fraction: 0.2,
-        force: false,
-        resume: false,
-        labels,
-        progress: false,
-    };
+    let opts = GenerateOptions { labels, ..GenerateOptions::new(dir.path().join("ds"), scenes, seed) };
     let t = Instant::now();
     let r = generate_dataset(&opts)?;
     let seconds = t.elapsed().as_secs_f64();

@@ -36,6 +36,14 @@ pub struct GenerateOptions {
     pub progress: bool,
 }
 
+impl GenerateOptions {
+    /// `scenes` labelled scenes of the default configuration into `out` with seed `seed`: 20 %
+    /// validation, no force, no resume, no progress bar (set the fields to change any of it).
+    pub fn new(out: PathBuf, scenes: u32, seed: u64) -> Self {
+        Self { out, scenes, seed, config: GeneratorConfig::default(), val_fraction: 0.2, force: false, resume: false, labels: true, progress: false }
+    }
+}
+
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct GenerateReport {

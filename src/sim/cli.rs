@@ -6,7 +6,7 @@ use super::robot::DEFAULT_TIP_LINK;
 use super::backend::{Backend, LeafModel, PhysicsModel};
 use super::compare::{comparison_table, compare_models, write_comparison};
 use super::trials::{prepare, run_model, run_push, summary_table, write_outputs, PushOptions};
-use crate::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use crate::dataset::{generate_dataset, GenerateOptions};
 use crate::occlusion::LabelVariant;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -258,17 +258,7 @@ pub fn bench_push(args: &BenchPushArgs) -> Result<Vec<PushBench>> {
     let models = if args.models.is_empty() { available_models() } else { args.models.iter().map(|m| parse_model_label(m)).collect::<Result<Vec<_>>>()? };
     let dir = tempfile::tempdir().context("cannot create a temporary folder")?;
     let ds = dir.path().join("ds");
-    let g = GenerateOptions {
-        out: ds.clone(),
-        scenes: args.scenes,
-        seed: args.seed,
-        config: GeneratorConfig::default(),
-        val_fraction: 0.2,
-        force: false,
-        resume: false,
-        labels: true,
-        progress: false,
-    };
+    let g = GenerateOptions::new(ds.clone(), args.scenes, args.seed);
     generate_dataset(&g)?;
     let mut o = PushOptions::new(ds, vec!["oracle-exclusive".into()]);
     o.queries_per_scene = Some(args.queries);

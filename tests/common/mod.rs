@@ -2,7 +2,12 @@
 #![allow(dead_code)]
 
 use parry3d::math::Vec3;
-use sgdor::dataset::{generate_dataset, GenerateOptions, GeneratorConfig};
+use sgdor::cloud::{sample_scene, CloudConfig};
+use sgdor::occlusion::{label_zbuffer, LabelParams};
+use sgdor::sim::measure::{Render, Renderer};
+use sgdor::sim::push::{plan_push, PushParams, PushPlan};
+use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
+use sgdor::dataset::{generate_dataset, GenerateOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use sgdor::plant::builders::{self, FruitShapeParams, LeafShapeParams};
@@ -96,22 +101,55 @@ pub fn one_leaf_scene() -> Scene {
 /// Generates a labelled dataset of `scenes` default scenes into `dir/ds`.
 pub fn dataset(dir: &Path, scenes: u32, seed: u64) -> PathBuf {
     let out = dir.join("ds");
-    let opts = GenerateOptions {
-        out: out.clone(),
-        scenes,
-        seed,
-        config: GeneratorConfig::default(),
-        val_fraction: 0.2,
-        force: false,
-        resume: false,
-        labels: true,
-        progress: false,
-    };
-    generate_dataset(&opts).unwrap();
+    generate_dataset(&GenerateOptions::new(out.clone(), scenes, seed)).unwrap();
     out
 }
 
 /// Runs the `sgdor` binary.
 pub fn sgdor(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
+}
+
+/// Fruit and leaf ids of [`one_leaf_scene`].
+pub const ONE_LEAF_FRUIT: u32 = 2;
+/// The leaf of [`one_leaf_scene`].
+pub const ONE_LEAF: u32 = 3;
+
+/// The single-leaf push: the settled Rapier scene, its renderer, the settled render along the
+/// direction in which the leaf hides most of the fruit, and the plan every backend pushes.
+pub struct OneLeafCase {
+    pub sim: SimScene,
+    pub robot: Robot,
+    pub renderer: Renderer,
+    pub before: Render,
+    pub plan: PushPlan,
+    pub d: Vec3,
+    pub params: PushParams,
+}
+
+/// Builds the single-leaf push case of a scene shaped like [`one_leaf_scene`] (fruit 2, leaf 3).
+pub fn one_leaf_case(scene: &Scene) -> OneLeafCase {
+    let cfg = CloudConfig::default();
+    let cloud = sample_scene(scene, &cfg);
+    let labels = label_zbuffer(scene, &cloud, &LabelParams::new(0.004)).unwrap();
+    let f = &labels.fruits[0];
+    let leaf = &f.candidates[0];
+    assert_eq!(leaf.leaf, ONE_LEAF);
+    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+    let robot = Robot::finger().unwrap();
+    let sim = SimScene::build(scene, &robot, &PhysicsOptions::default()).unwrap();
+    let renderer = Renderer::new(&sim, &robot, &cfg);
+    let d = f.frame.direction(k);
+    let before = renderer.render(&sim, &sim.world, ONE_LEAF_FRUIT, d, None).unwrap();
+    let params = PushParams::default();
+    let plan = plan_push(&renderer, &before, ONE_LEAF_FRUIT, d, ONE_LEAF, &robot, &params).expect("the leaf is in view");
+    OneLeafCase { sim, robot, renderer, before, plan, d, params }
+}
+
+impl OneLeafCase {
+    /// Gain of a finished push: settled U minus U re-rendered with the run's posed organs.
+    pub fn gain(&self, run: &TrialRun) -> f64 {
+        let after = self.renderer.render_posed(&self.sim, &run.posed, ONE_LEAF_FRUIT, self.d, Some(run.robot_pose)).unwrap();
+        self.before.union() - after.union()
+    }
 }
