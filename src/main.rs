@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
-use sgdor::dataset::{self, GenerateOptions, GeneratorConfig};
+use sgdor::dataset::{self, GenerateOptions};
 use sgdor::occlusion::LabelVariant;
 use sgdor::rank::eval::EvalOptions;
 use sgdor::report::picture::{View, render_occlusion_view, render_scene};
@@ -32,9 +32,12 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Generator config (TOML; missing keys take defaults, unknown keys are errors).
+        /// Generator config (TOML; missing keys take the preset's values, unknown keys are errors).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Starting configuration: default or greenhouse (`--config` overrides it key by key).
+        #[arg(long, default_value = "default")]
+        preset: String,
         /// Fraction of scenes in the validation split.
         #[arg(long, default_value_t = 0.2)]
         val_fraction: f64,
@@ -188,7 +191,8 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
-    /// Summarise a dataset: organs per class, points, placement rejections.
+    /// Summarise a dataset: organs per class, points, placement rejections, canopy statistics
+    /// (from DIR/canopy.csv; computed and written there when missing).
     Summary {
         /// Dataset folder.
         dir: PathBuf,
@@ -196,8 +200,12 @@ enum Command {
         #[arg(long)]
         graph: bool,
     },
-    /// Print the default generator config as TOML.
-    DefaultConfig,
+    /// Print a preset's generator config as TOML.
+    DefaultConfig {
+        /// default or greenhouse.
+        #[arg(long, default_value = "default")]
+        preset: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -227,6 +235,9 @@ enum BenchCommand {
         /// Skip the z-buffer labels (time generation alone).
         #[arg(long)]
         no_labels: bool,
+        /// Generator preset: default or greenhouse.
+        #[arg(long, default_value = "default")]
+        preset: String,
     },
     /// Labelling: z-buffer fruit-directions/s and ray-cast rays/s (one thread).
     Label {
@@ -250,6 +261,11 @@ enum ViewArg {
     Top,
 }
 
+/// `--preset NAME` (parsed here rather than by clap, so a bad name is a one-line error).
+fn parse_preset(name: &str) -> Result<dataset::Preset> {
+    name.parse().map_err(|e| anyhow::anyhow!("--preset: {e}"))
+}
+
 fn run(cli: Cli) -> Result<()> {
     if let Some(n) = cli.threads {
         if n == 0 {
@@ -258,11 +274,8 @@ fn run(cli: Cli) -> Result<()> {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
     }
     match cli.command {
-        Command::Generate { scenes, seed, out, config, val_fraction, force, resume, no_labels } => {
-            let config = match config {
-                Some(path) => dataset::load_config_file(&path)?,
-                None => GeneratorConfig::default(),
-            };
+        Command::Generate { scenes, seed, out, config, preset, val_fraction, force, resume, no_labels } => {
+            let config = dataset::preset::resolve_config(parse_preset(&preset)?, config.as_deref())?;
             let t = std::time::Instant::now();
             let opts = GenerateOptions {
                 out: out.clone(),
@@ -349,12 +362,15 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", sgdor::rank::eval::eval_table(&r.rows));
             eprintln!("wrote {}", out.display());
         }
-        Command::Bench { what: BenchCommand::Generate { scenes, seed, no_labels } } => {
-            let b = sgdor::bench::bench_generate(scenes, seed, !no_labels)?;
+        Command::Bench { what: BenchCommand::Generate { scenes, seed, no_labels, preset } } => {
+            let b = sgdor::bench::bench_generate(scenes, seed, !no_labels, parse_preset(&preset)?.config())?;
             println!("{}", b.summary());
         }
         Command::Summary { dir, graph } => {
             print!("{}", dataset::summary::summarize(&dir)?.table());
+            if let Some(mean) = dataset::canopy::dataset_canopy_rows(&dir)?.last() {
+                print!("{}", dataset::canopy::canopy_table(mean));
+            }
             if graph {
                 let r = sgdor::graph::recall::graph_recall(&dir)?;
                 println!(
@@ -415,8 +431,8 @@ fn run(cli: Cli) -> Result<()> {
             let cfg = sgdor::model::ModelConfig::preset(&preset)?;
             println!("{}", sgdor::train::bench(&dir, &cfg, steps)?);
         }
-        Command::DefaultConfig => {
-            print!("{}", toml::to_string(&GeneratorConfig::default())?);
+        Command::DefaultConfig { preset } => {
+            print!("{}", toml::to_string(&parse_preset(&preset)?.config())?);
         }
     }
     Ok(())

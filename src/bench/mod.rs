@@ -1,6 +1,6 @@
 //! `sgdor bench ...`: throughput benchmarks that print their figures.
 
-use crate::dataset::{GenerateOptions, generate_dataset};
+use crate::dataset::{GenerateOptions, GeneratorConfig, generate_dataset};
 use anyhow::Result;
 use std::time::Instant;
 
@@ -35,11 +35,11 @@ impl GenerateBench {
     }
 }
 
-/// Generates `scenes` scenes with the default config into a temporary folder (files and all),
-/// timing the whole run.
-pub fn bench_generate(scenes: u32, seed: u64, labels: bool) -> Result<GenerateBench> {
+/// Generates `scenes` scenes of `config` (e.g. a preset's) into a temporary folder (files and
+/// all, `canopy.csv` included), timing the whole run.
+pub fn bench_generate(scenes: u32, seed: u64, labels: bool, config: GeneratorConfig) -> Result<GenerateBench> {
     let dir = tempfile::tempdir()?;
-    let opts = GenerateOptions { labels, ..GenerateOptions::new(dir.path().join("ds"), scenes, seed) };
+    let opts = GenerateOptions { labels, config, ..GenerateOptions::new(dir.path().join("ds"), scenes, seed) };
     let t = Instant::now();
     let r = generate_dataset(&opts)?;
     let seconds = t.elapsed().as_secs_f64();

@@ -1,12 +1,13 @@
 //! `sgdor generate`: a dataset of scenes, written in parallel, atomically and resumably.
 
+use super::canopy::{SceneCanopy, scene_canopy, scene_canopy_on_disk, write_canopy_csv};
 use super::config::GeneratorConfig;
 use super::manifest::{MANIFEST_FORMAT, Manifest, Split};
 use super::scene_file::{SceneFile, scene_dir_name, scene_meshes};
 use crate::cloud::ply::{cloud_to_ply_bytes, meshes_to_ply_bytes};
 use crate::cloud::sample_scene;
 use crate::occlusion::{LabelParams, label_zbuffer};
-use crate::plant::generate_scene;
+use crate::plant::generate_scene_with_layout;
 use crate::util::write_atomic;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -139,7 +140,7 @@ pub fn generate_dataset(opts: &GenerateOptions) -> Result<GenerateReport> {
             .progress_chars("=> "),
     );
     bar.set_prefix("generate");
-    let counts: Vec<Result<(u64, u64)>> = todo
+    let counts: Vec<Result<(u64, u64, SceneCanopy)>> = todo
         .par_iter()
         .map(|&i| {
             let r = write_scene(&scenes_dir, &manifest, i);
@@ -149,19 +150,33 @@ pub fn generate_dataset(opts: &GenerateOptions) -> Result<GenerateReport> {
         .collect();
     bar.finish_and_clear();
     let mut report = GenerateReport { skipped: opts.scenes - todo.len() as u32, ..Default::default() };
+    let mut canopy: Vec<Option<SceneCanopy>> = vec![None; opts.scenes as usize];
     for c in counts {
-        let (p, t) = c?;
+        let (p, t, stats) = c?;
         report.generated += 1;
         report.points += p;
         report.triangles += t;
+        let i = stats.index as usize;
+        canopy[i] = Some(stats);
     }
+    // Scenes found complete (resume) are read back for their figures.
+    let canopy: Vec<SceneCanopy> = canopy
+        .into_par_iter()
+        .enumerate()
+        .map(|(i, c)| match c {
+            Some(c) => Ok(c),
+            None => scene_canopy_on_disk(out, &manifest, i as u32),
+        })
+        .collect::<Result<_>>()?;
+    write_canopy_csv(out, &canopy)?;
     Ok(report)
 }
 
-/// Generates scene `index` and writes its three files (scene.json last). Returns (points, triangles).
-pub fn write_scene(scenes_dir: &Path, manifest: &Manifest, index: u32) -> Result<(u64, u64)> {
+/// Generates scene `index` and writes its three files (scene.json last). Returns (points,
+/// triangles, canopy figures).
+pub fn write_scene(scenes_dir: &Path, manifest: &Manifest, index: u32) -> Result<(u64, u64, SceneCanopy)> {
     let cfg = &manifest.config;
-    let scene = generate_scene(&cfg.plant, manifest.scene_seed(index));
+    let (scene, layout) = generate_scene_with_layout(&cfg.plant, manifest.scene_seed(index));
     let cloud = sample_scene(&scene, &cfg.cloud);
     let mut file = SceneFile::new(index, &scene, &cloud, cfg.cloud.voxel_size);
     if manifest.labels {
@@ -174,5 +189,7 @@ pub fn write_scene(scenes_dir: &Path, manifest: &Manifest, index: u32) -> Result
     write_atomic(&dir.join("cloud.ply"), &cloud_to_ply_bytes(&cloud)?)?;
     write_atomic(&dir.join("meshes.ply"), &meshes_to_ply_bytes(&scene_meshes(&scene))?)?;
     write_atomic(&dir.join("scene.json"), &serde_json::to_vec(&file)?)?;
-    Ok((cloud.len() as u64, file.stats.triangles as u64))
+    let canopy = scene_canopy(index, &scene, &layout, file.labels.as_ref(), cfg.cloud.voxel_size as f32)
+        .with_context(|| format!("scene {index}: canopy statistics"))?;
+    Ok((cloud.len() as u64, file.stats.triangles as u64, canopy))
 }

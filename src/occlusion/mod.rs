@@ -6,9 +6,11 @@
 //! * [`raycast`]: the ray-cast variants against the organ meshes.
 //! * [`raster`]: the triangle rasteriser with depth peeling that answers their rays by default.
 //! * [`bench`]: throughput of the labellers (`sgdor bench label`).
+//! * [`cover`]: ground cover seen from above (canopy statistics), with the same rasteriser.
 //! * [`view`]: view-plane basis and the seeded 5° jitter.
 
 pub mod bench;
+pub mod cover;
 pub mod frame;
 pub mod labels;
 pub mod raster;

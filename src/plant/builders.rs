@@ -25,7 +25,9 @@ pub struct StemGeometry {
 }
 
 /// A tapered stem of tip height `height` rising from `base`, bowed sideways by at most
-/// `curvature · height` in the direction `bow_azimuth` with `bow_waves` half-waves.
+/// `curvature · height` in the direction `bow_azimuth` with `bow_waves` half-waves, and leaning
+/// by the horizontal offset `lean` per metre of height (zero: upright).
+#[allow(clippy::too_many_arguments)]
 pub fn stem(
     base: Vec3,
     height: f32,
@@ -34,6 +36,7 @@ pub fn stem(
     curvature: f32,
     bow_azimuth: f32,
     bow_waves: f32,
+    lean: Vec3,
 ) -> StemGeometry {
     let n = (height / STEM_RING_SPACING).ceil().max(2.0) as usize;
     let bow = Vec3::new(bow_azimuth.cos(), bow_azimuth.sin(), 0.0);
@@ -43,7 +46,12 @@ pub fn stem(
         let t = i as f32 / n as f32;
         // A sine bow that starts straight out of the ground: |offset| ≤ curvature · height.
         let offset = curvature * height * (std::f32::consts::PI * bow_waves * t).sin() * t.sqrt();
-        axis.push(base + bow * offset + Vec3::Z * (height * t));
+        let mut p = base + bow * offset + Vec3::Z * (height * t);
+        // Only a leaning stem adds the offset, so an upright one keeps its exact coordinates.
+        if lean != Vec3::ZERO {
+            p += lean * (height * t);
+        }
+        axis.push(p);
         radii.push(base_radius + (tip_radius - base_radius) * t);
     }
     let mesh = tube(&axis, &radii, STEM_SIDES, 0, true);
@@ -316,7 +324,7 @@ mod tests {
 
     #[test]
     fn stem_reaches_its_height_with_bounded_bow() {
-        let g = stem(Vec3::ZERO, 1.0, 0.008, 0.003, 0.05, 0.3, 1.0);
+        let g = stem(Vec3::ZERO, 1.0, 0.008, 0.003, 0.05, 0.3, 1.0, Vec3::ZERO);
         assert!((g.axis.last().unwrap().z - 1.0).abs() < 1e-6);
         assert!(g.axis.iter().all(|p| Vec3::new(p.x, p.y, 0.0).length() <= 0.05 + 1e-6));
         let (p, r) = stem_point_at_height(&g.axis, &g.radii, 0.5);

@@ -125,6 +125,17 @@ pub struct RowConfig {
     pub row_spacing: Span,
     /// Uniform jitter added to each stem's base position in x and y, metres (±).
     pub position_jitter: f64,
+    /// Double rows: rows come in pairs `row_spacing` apart with a path of this width (sampled
+    /// once per scene) between pairs, and half a path beyond the outer rows (counted in the
+    /// footprint). Absent: evenly spaced rows, whose footprint extends half the mean row spacing
+    /// beyond the outer rows.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_width: Option<Span>,
+    /// Plants per m² of footprint (sampled once per scene). When set, the plant spacing along
+    /// every row is `rows / (density · strip width)` (strip width: all row gaps plus the outer
+    /// margin), replacing `stem_spacing`. Absent: `stem_spacing` is sampled per gap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_density: Option<Span>,
 }
 
 impl Default for RowConfig {
@@ -135,6 +146,8 @@ impl Default for RowConfig {
             stem_spacing: Span(0.25, 0.40),
             row_spacing: Span(0.45, 0.60),
             position_jitter: 0.02,
+            path_width: None,
+            plant_density: None,
         }
     }
 }
@@ -157,6 +170,29 @@ pub struct StemConfig {
     pub curvature: Span,
     /// Phyllotactic angle between successive nodes, degrees.
     pub divergence_deg: Span,
+    /// Multi-stem plants trained in a V from a common base. Absent: one upright stem per plant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainingConfig>,
+}
+
+/// Multi-stem training (`[plant.stem.training]`): every plant grows several stems from one base,
+/// each leaning away from vertical, so that the stems of a plant form a V (2 stems) or a fan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Stems per plant.
+    pub stems_per_plant: CountSpan,
+    /// Lean of each stem from vertical, degrees.
+    pub lean_deg: Span,
+    /// Stem `k` of `n` leans toward azimuth `90° + 360°·k/n` (across the row first) plus a
+    /// uniform jitter of this many degrees (±).
+    pub azimuth_jitter_deg: f64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self { stems_per_plant: CountSpan(2, 3), lean_deg: Span(4.0, 10.0), azimuth_jitter_deg: 20.0 }
+    }
 }
 
 impl Default for StemConfig {
@@ -169,6 +205,7 @@ impl Default for StemConfig {
             first_node_height: Span(0.12, 0.22),
             curvature: Span(0.0, 0.06),
             divergence_deg: Span(120.0, 160.0),
+            training: None,
         }
     }
 }
@@ -203,6 +240,30 @@ pub struct LeafConfig {
     pub cupping: Span,
     /// Random deviation of a leaf's azimuth from its node's phyllotactic azimuth, degrees (±).
     pub azimuth_jitter_deg: f64,
+    /// The leaves kept on each node's side shoot after pruning. Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side_shoot: Option<SideShootConfig>,
+}
+
+/// Side-shoot leaves (`[plant.leaf.side_shoot]`): a pruned crop keeps the first leaf (or two) of
+/// the side shoot at every node, beside the node's own leaf. Each is a leaf whose petiole carries
+/// the shoot stub, turned away from the node's leaf.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SideShootConfig {
+    /// Side-shoot leaves per node.
+    pub leaves: CountSpan,
+    /// Azimuth of a side-shoot leaf from its node's first leaf, degrees; the first side-shoot
+    /// leaf turns to a random side, a second one to the other side.
+    pub azimuth_offset_deg: Span,
+    /// Length of the pruned shoot stub, added to the leaf's petiole, metres.
+    pub stub_length: Span,
+}
+
+impl Default for SideShootConfig {
+    fn default() -> Self {
+        Self { leaves: CountSpan(1, 2), azimuth_offset_deg: Span(50.0, 110.0), stub_length: Span(0.01, 0.04) }
+    }
 }
 
 impl Default for LeafConfig {
@@ -221,6 +282,7 @@ impl Default for LeafConfig {
             twist_deg: Span(-25.0, 25.0),
             cupping: Span(0.0, 0.3),
             azimuth_jitter_deg: 25.0,
+            side_shoot: None,
         }
     }
 }
@@ -307,6 +369,70 @@ pub struct PlantConfig {
     pub placement: PlacementConfig,
 }
 
+impl PlantConfig {
+    /// The `greenhouse` preset: a section of a commercial, V-trained sweet-pepper crop. Every
+    /// range with its source (`choice` = not measured, picked to look like such a crop and to
+    /// meet the canopy targets of docs/design-canopy.md; tuned on dataset seed 7):
+    ///
+    /// * One double row: 2 rows `row_spacing` 0.40–0.50 m apart (choice) with a path of
+    ///   `path_width` 0.70–0.90 m to the next pair (choice; a glasshouse pepper density trial
+    ///   used 0.80 m between single rows: Turkish J. Agric. For. 27(1), article 5,
+    ///   journals.tubitak.gov.tr/agriculture/vol27/iss1/5).
+    /// * `plant_density` 3.0–3.8 plants/m² (the two upper densities, 3.0 and 3.8 plants/m², of
+    ///   the V-trellised crop in Jovicich, Cantliffe & Stoffella, "Fruit yield and quality of
+    ///   greenhouse-grown bell pepper as influenced by density, container, and trellis
+    ///   system"); 3–4 plants per row.
+    /// * `stem.training`: 2–3 stems per plant from one base (the two-stem V-system of Jovicich
+    ///   et al.; one to four shoots per plant in the Turkish trial), leaning 4–10° across the row
+    ///   (choice), so 6–11 stems/m² (a Belgian bell-pepper crop ran 7.1 stems/m²: "The effect of
+    ///   low-haze diffuse glass on greenhouse tomato and bell pepper production and light
+    ///   distribution properties").
+    /// * Stems 1.0–1.4 m (choice: the working section of a crop that grows 3–4 m in a season),
+    ///   internodes 0.05–0.08 m (choice).
+    /// * One leaf per node plus 1–2 side-shoot leaves kept after pruning (`leaf.side_shoot`), so
+    ///   2–3 leaves per node (choice, after the usual pruning of side shoots above their first
+    ///   leaf); stub 0.01–0.04 m (choice).
+    /// * Ovate blades only, 0.10–0.20 m long, width 0.45–0.60 of the length (choice: mature
+    ///   bell-pepper leaves are ovate, 5–15 cm; greenhouse leaves are at the large end),
+    ///   petioles 0.03–0.07 m (choice; petioles reach 10 cm).
+    /// * Fruits: at nodes between 25 % and 85 % of the stem height (the harvest zone, choice),
+    ///   with probability 0.5 per node, at most 4 per stem (choice).
+    pub fn greenhouse() -> Self {
+        let d = Self::default();
+        Self {
+            row: RowConfig {
+                rows: CountSpan(2, 2),
+                stems_per_row: CountSpan(3, 4),
+                row_spacing: Span(0.40, 0.50),
+                path_width: Some(Span(0.70, 0.90)),
+                plant_density: Some(Span(3.0, 3.8)),
+                ..d.row
+            },
+            stem: StemConfig {
+                height: Span(1.0, 1.4),
+                base_radius: Span(0.008, 0.012),
+                tip_radius: Span(0.003, 0.005),
+                internode: Span(0.05, 0.08),
+                first_node_height: Span(0.15, 0.25),
+                curvature: Span(0.0, 0.03),
+                training: Some(TrainingConfig::default()),
+                ..d.stem
+            },
+            leaf: LeafConfig {
+                per_node: CountSpan(1, 1),
+                blade_length: Span(0.10, 0.20),
+                ovate_width_ratio: Span(0.45, 0.60),
+                lanceolate_probability: 0.0,
+                petiole_length: Span(0.03, 0.07),
+                side_shoot: Some(SideShootConfig::default()),
+                ..d.leaf
+            },
+            fruit: FruitConfig { probability_per_node: 0.5, zone: Span(0.25, 0.85), max_per_stem: 4, ..d.fruit },
+            placement: d.placement,
+        }
+    }
+}
+
 /// Collects range checks and reports the first failure with its dotted field path.
 struct Check<'a> {
     prefix: &'a str,
@@ -358,6 +484,12 @@ impl PlantConfig {
         c.positive_span("stem_spacing", r.stem_spacing, 5.0);
         c.positive_span("row_spacing", r.row_spacing, 5.0);
         c.scalar("position_jitter", r.position_jitter, 0.0, 1.0);
+        if let Some(p) = r.path_width {
+            c.positive_span("path_width", p, 10.0);
+        }
+        if let Some(d) = r.plant_density {
+            c.positive_span("plant_density", d, 100.0);
+        }
         let mut err = c.error.take();
 
         let mut c = Check { prefix: "plant.stem", error: None };
@@ -370,6 +502,13 @@ impl PlantConfig {
         c.span("curvature", s.curvature, 0.0, 0.5);
         c.span("divergence_deg", s.divergence_deg, 0.0, 360.0);
         err = err.or(c.error.take());
+        if let Some(t) = &s.training {
+            let mut c = Check { prefix: "plant.stem.training", error: None };
+            c.count("stems_per_plant", t.stems_per_plant, 1, 6);
+            c.span("lean_deg", t.lean_deg, 0.0, 45.0);
+            c.scalar("azimuth_jitter_deg", t.azimuth_jitter_deg, 0.0, 180.0);
+            err = err.or(c.error.take());
+        }
 
         let mut c = Check { prefix: "plant.leaf", error: None };
         let l = &self.leaf;
@@ -387,6 +526,13 @@ impl PlantConfig {
         c.span("cupping", l.cupping, 0.0, 1.0);
         c.scalar("azimuth_jitter_deg", l.azimuth_jitter_deg, 0.0, 180.0);
         err = err.or(c.error.take());
+        if let Some(side) = &l.side_shoot {
+            let mut c = Check { prefix: "plant.leaf.side_shoot", error: None };
+            c.count("leaves", side.leaves, 0, 3);
+            c.span("azimuth_offset_deg", side.azimuth_offset_deg, 0.0, 180.0);
+            c.span("stub_length", side.stub_length, 0.0, 0.5);
+            err = err.or(c.error.take());
+        }
 
         let mut c = Check { prefix: "plant.fruit", error: None };
         let f = &self.fruit;
@@ -444,6 +590,14 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         PlantConfig::default().validate().unwrap();
+        PlantConfig::greenhouse().validate().unwrap();
+        let g = PlantConfig::greenhouse();
+        assert_eq!(toml::from_str::<PlantConfig>(&toml::to_string(&g).unwrap()).unwrap(), g);
+        // The default serialises none of the optional features, so its files stay as they were.
+        let text = toml::to_string(&PlantConfig::default()).unwrap();
+        for key in ["path_width", "plant_density", "training", "side_shoot"] {
+            assert!(!text.contains(key), "{key} in {text}");
+        }
     }
 
     #[test]

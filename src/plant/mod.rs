@@ -6,12 +6,14 @@
 
 pub mod builders;
 pub mod config;
+pub mod layout;
 pub mod mesh;
 pub mod organ;
 pub mod placement;
 pub mod scene;
 
 pub use config::{CountSpan, PlantConfig, Span};
+pub use layout::{Layout, RowFootprint, scene_layout};
 pub use mesh::OrganMesh;
 pub use organ::{BladeShape, FruitShape, Organ, OrganClass, OrganParams};
-pub use scene::{Attachment, AttachmentKind, PlacementStats, Scene, generate_scene};
+pub use scene::{Attachment, AttachmentKind, PlacementStats, Scene, generate_scene, generate_scene_with_layout};

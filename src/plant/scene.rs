@@ -1,7 +1,8 @@
 //! A generated scene (one greenhouse strip) and the seeded generator that builds it.
 
 use super::builders::{self, FruitShapeParams, LeafShapeParams};
-use super::config::{CountSpan, PlantConfig, Span};
+use super::config::{PlantConfig, Span};
+use super::layout::{Layout, sample, sample_count, sample_layout};
 use super::organ::{BladeShape, FruitShape, Organ, OrganClass, OrganParams};
 use super::placement::{Candidate, Placement, Proxy};
 use parry3d::math::Vec3;
@@ -118,14 +119,6 @@ impl Scene {
     }
 }
 
-fn sample(rng: &mut ChaCha8Rng, s: Span) -> f64 {
-    if s.1 > s.0 { rng.random_range(s.0..=s.1) } else { s.0 }
-}
-
-fn sample_count(rng: &mut ChaCha8Rng, s: CountSpan) -> u32 {
-    rng.random_range(s.0..=s.1)
-}
-
 /// A stem as placed, with what later organs need to attach to it.
 struct PlacedStem {
     id: u32,
@@ -196,7 +189,16 @@ impl Builder<'_> {
     }
 }
 
-fn propose_stem(cfg: &PlantConfig, rng: &mut ChaCha8Rng, id: u32, plant: u32, base: Vec3) -> (Organ, PlacedStem) {
+/// Proposes a stem at `base`. `lean`: for a trained stem, the azimuth (degrees) it leans toward;
+/// its lean angle is drawn last, so an upright stem draws exactly what it always drew.
+fn propose_stem(
+    cfg: &PlantConfig,
+    rng: &mut ChaCha8Rng,
+    id: u32,
+    plant: u32,
+    base: Vec3,
+    lean: Option<f64>,
+) -> (Organ, PlacedStem) {
     let s = &cfg.stem;
     let height = sample(rng, s.height);
     let base_radius = sample(rng, s.base_radius);
@@ -204,6 +206,20 @@ fn propose_stem(cfg: &PlantConfig, rng: &mut ChaCha8Rng, id: u32, plant: u32, ba
     let curvature = sample(rng, s.curvature);
     let bow_azimuth = rng.random_range(0.0..std::f32::consts::TAU);
     let bow_waves = rng.random_range(0.5f32..1.5);
+    // Horizontal offset of the axis per metre of height.
+    let lean = match (lean, &s.training) {
+        (Some(azimuth_deg), Some(t)) => {
+            let jitter = if t.azimuth_jitter_deg > 0.0 {
+                rng.random_range(-t.azimuth_jitter_deg..=t.azimuth_jitter_deg)
+            } else {
+                0.0
+            };
+            let az = (azimuth_deg + jitter).to_radians();
+            let tilt = sample(rng, t.lean_deg).to_radians().tan();
+            Vec3::new((az.cos() * tilt) as f32, (az.sin() * tilt) as f32, 0.0)
+        }
+        _ => Vec3::ZERO,
+    };
     let g = builders::stem(
         base,
         height as f32,
@@ -212,6 +228,7 @@ fn propose_stem(cfg: &PlantConfig, rng: &mut ChaCha8Rng, id: u32, plant: u32, ba
         curvature as f32,
         bow_azimuth,
         bow_waves,
+        lean,
     );
     let mut node_heights = Vec::new();
     let mut h = sample(rng, s.first_node_height);
@@ -240,6 +257,7 @@ fn propose_leaf(
     stem: &PlacedStem,
     node_z: f64,
     azimuth: f64,
+    stub: Option<Span>,
 ) -> Organ {
     let l = &cfg.leaf;
     let shape = if rng.random_bool(l.lanceolate_probability) { BladeShape::Lanceolate } else { BladeShape::Ovate };
@@ -258,6 +276,8 @@ fn propose_leaf(
     let droop_deg = sample(rng, l.droop_deg);
     let twist_deg = sample(rng, l.twist_deg);
     let cupping = sample(rng, l.cupping);
+    // A side-shoot leaf's petiole carries the pruned shoot's stub (drawn last: see propose_stem).
+    let petiole_length = petiole_length + stub.map_or(0.0, |s| sample(rng, s));
     let (axis_point, radius) = builders::stem_point_at_height(&stem.axis, &stem.radii, node_z as f32);
     let az = (azimuth_deg as f32).to_radians();
     let out = Vec3::new(az.cos(), az.sin(), 0.0);
@@ -376,6 +396,11 @@ fn propose_fruit(
 /// Generates one scene. The result depends only on `cfg` and `seed` (one sequential RNG stream),
 /// never on threads or on other scenes.
 pub fn generate_scene(cfg: &PlantConfig, seed: u64) -> Scene {
+    generate_scene_with_layout(cfg, seed).0
+}
+
+/// [`generate_scene`] and the scene's layout (rows, plant bases, footprint).
+pub fn generate_scene_with_layout(cfg: &PlantConfig, seed: u64) -> (Scene, Layout) {
     let mut b = Builder {
         cfg,
         rng: ChaCha8Rng::seed_from_u64(seed),
@@ -383,50 +408,41 @@ pub fn generate_scene(cfg: &PlantConfig, seed: u64) -> Scene {
         placement: Placement::default(),
         stats: PlacementStats::default(),
     };
-    let r = &cfg.row;
-    let rows = sample_count(&mut b.rng, r.rows);
-    let mut bases = Vec::new();
-    let mut y = 0.0;
-    for row in 0..rows {
-        if row > 0 {
-            y += sample(&mut b.rng, r.row_spacing);
-        }
-        let n = sample_count(&mut b.rng, r.stems_per_row);
-        let mut x = 0.0;
-        for i in 0..n {
-            if i > 0 {
-                x += sample(&mut b.rng, r.stem_spacing);
-            }
-            let j = r.position_jitter;
-            let (jx, jy) = if j > 0.0 { (b.rng.random_range(-j..=j), b.rng.random_range(-j..=j)) } else { (0.0, 0.0) };
-            bases.push(Vec3::new((x + jx) as f32, (y + jy) as f32, 0.0));
-        }
-    }
-    // Centre the strip on the origin.
-    if !bases.is_empty() {
-        let (lo, hi) = bases
-            .iter()
-            .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let c = (lo + hi) * 0.5;
-        for p in &mut bases {
-            *p -= Vec3::new(c.x, c.y, 0.0);
-        }
-    }
+    let layout = sample_layout(&cfg.row, &mut b.rng);
 
-    // Stems first, so every later organ is checked against all of them.
+    // Stems first, so every later organ is checked against all of them. The stems of one plant
+    // share its `plant` index (they may touch: they grow from one base); plants whose every stem
+    // was dropped get none.
     let mut stems = Vec::new();
-    for base in bases {
-        let plant = stems.len() as u32;
-        let mut placed = None;
-        let ok = b.place(OrganClass::Stem, &mut |rng, id| {
-            let (organ, p) = propose_stem(cfg, rng, id, plant, base);
-            placed = Some(p);
-            vec![organ]
-        });
-        if ok.is_some()
-            && let Some(p) = placed
-        {
-            stems.push(p);
+    let mut plants = 0u32;
+    for base in &layout.plants {
+        let base = base.position;
+        let leans: Vec<Option<f64>> = match &cfg.stem.training {
+            None => vec![None],
+            Some(t) => {
+                let n = sample_count(&mut b.rng, t.stems_per_plant);
+                let first = if b.rng.random_bool(0.5) { 90.0 } else { 270.0 };
+                (0..n).map(|k| Some(first + 360.0 * k as f64 / n as f64)).collect()
+            }
+        };
+        let mut placed_any = false;
+        for lean in leans {
+            let plant = plants;
+            let mut placed = None;
+            let ok = b.place(OrganClass::Stem, &mut |rng, id| {
+                let (organ, p) = propose_stem(cfg, rng, id, plant, base, lean);
+                placed = Some(p);
+                vec![organ]
+            });
+            if ok.is_some()
+                && let Some(p) = placed
+            {
+                stems.push(p);
+                placed_any = true;
+            }
+        }
+        if placed_any {
+            plants += 1;
         }
     }
 
@@ -438,7 +454,17 @@ pub fn generate_scene(cfg: &PlantConfig, seed: u64) -> Scene {
             let n_leaves = sample_count(&mut b.rng, cfg.leaf.per_node);
             for k in 0..n_leaves {
                 let leaf_az = azimuth + 180.0 * k as f64;
-                b.place(OrganClass::Leaf, &mut |rng, id| vec![propose_leaf(cfg, rng, id, stem, z, leaf_az)]);
+                b.place(OrganClass::Leaf, &mut |rng, id| vec![propose_leaf(cfg, rng, id, stem, z, leaf_az, None)]);
+            }
+            if let Some(side) = &cfg.leaf.side_shoot {
+                let n_side = sample_count(&mut b.rng, side.leaves);
+                let turn = if b.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                for j in 0..n_side {
+                    let sign = if j % 2 == 0 { turn } else { -turn };
+                    let leaf_az = azimuth + sign * sample(&mut b.rng, side.azimuth_offset_deg);
+                    let stub = Some(side.stub_length);
+                    b.place(OrganClass::Leaf, &mut |rng, id| vec![propose_leaf(cfg, rng, id, stem, z, leaf_az, stub)]);
+                }
             }
             let frac = z / stem.height;
             if fruits < cfg.fruit.max_per_stem
@@ -454,5 +480,5 @@ pub fn generate_scene(cfg: &PlantConfig, seed: u64) -> Scene {
             }
         }
     }
-    Scene { seed, organs: b.organs, stats: b.stats }
+    (Scene { seed, organs: b.organs, stats: b.stats }, layout)
 }

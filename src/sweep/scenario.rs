@@ -149,7 +149,12 @@ pub struct Scenario {
     pub variants: Vec<String>,
     /// Rankers (any `--ranker` name, `model:PATH` and `csv:PATH` included).
     pub rankers: Vec<String>,
-    /// Plant-generator settings (overrides of the defaults).
+    /// Generator preset (`default` or `greenhouse`) that `[plant]` and `[cloud]` override key by
+    /// key. Resolved when the file is read ([`apply_preset`]) and not written back, so cells
+    /// carry the resolved settings and `preset` cannot be a sweep axis.
+    #[serde(default, skip_serializing)]
+    pub preset: Option<String>,
+    /// Plant-generator settings (overrides of the preset's).
     #[serde(default)]
     pub plant: PlantConfig,
     /// Point-cloud settings.
@@ -172,9 +177,26 @@ pub struct Scenario {
     pub sweep: toml::Table,
 }
 
+/// Lays the file's `[plant]` and `[cloud]` keys (`text`) over the scenario's `preset`, if any.
+pub fn apply_preset(s: &mut Scenario, text: &str, name: &str) -> Result<()> {
+    let Some(preset) = &s.preset else { return Ok(()) };
+    let preset: crate::dataset::Preset = preset.parse().map_err(|e| anyhow::anyhow!("{name}: field `preset`: {e}"))?;
+    let file: toml::Table = toml::from_str(text).map_err(|e| anyhow::anyhow!(toml_error_line(name, text, &e)))?;
+    let section = |key: &str| match file.get(key) {
+        Some(toml::Value::Table(t)) => t.clone(),
+        _ => toml::Table::new(),
+    };
+    let base = preset.config();
+    use crate::dataset::preset::overlay;
+    s.plant = overlay(&base.plant, &section("plant")).map_err(|e| anyhow::anyhow!("{name}: [plant]: {e}"))?;
+    s.cloud = overlay(&base.cloud, &section("cloud")).map_err(|e| anyhow::anyhow!("{name}: [cloud]: {e}"))?;
+    Ok(())
+}
+
 /// Parses a scenario; `name` (usually the path) appears in errors.
 pub fn parse_scenario(text: &str, name: &str) -> Result<Scenario> {
-    let s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!(toml_error_line(name, text, &e)))?;
+    let mut s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!(toml_error_line(name, text, &e)))?;
+    apply_preset(&mut s, text, name)?;
     s.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     Ok(s)
 }

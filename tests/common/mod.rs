@@ -15,7 +15,7 @@ use std::process::Command;
 
 /// A stem, one fruit on a peduncle and one leaf hanging over the fruit.
 pub fn one_leaf_scene() -> Scene {
-    let stem = builders::stem(Vec3::ZERO, 1.0, 0.008, 0.004, 0.0, 0.0, 1.0);
+    let stem = builders::stem(Vec3::ZERO, 1.0, 0.008, 0.004, 0.0, 0.0, 1.0, Vec3::ZERO);
     let (ped_socket, _) = builders::stem_point_at_height(&stem.axis, &stem.radii, 0.5);
     let out = Vec3::X;
     let ped_socket = ped_socket + out * 0.0064;
