@@ -128,7 +128,18 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
         let shoot = organ.class == OrganClass::Leaf && mesh.parts[f] == PART_PETIOLE;
         samples.push((voxel_key(p, s), p, shoot));
     }
-    samples.sort_unstable_by_key(|x| x.0);
+    // The same order as sorting by the key itself (so the same bytes), compared as one integer
+    // when every component fits 21 bits (it does for any scene within ±4 km at 4 mm).
+    const HALF: i64 = 1 << 20;
+    let fits = samples.iter().all(|x| x.0.iter().all(|&k| (-HALF..HALF).contains(&(k as i64))));
+    if fits {
+        let pack = |k: [i32; 3]| {
+            (((k[0] as i64 + HALF) as u64) << 42) | (((k[1] as i64 + HALF) as u64) << 21) | (k[2] as i64 + HALF) as u64
+        };
+        samples.sort_unstable_by_key(|x| pack(x.0));
+    } else {
+        samples.sort_unstable_by_key(|x| x.0);
+    }
     let mut out = Vec::new();
     let mut i = 0;
     while i < samples.len() {

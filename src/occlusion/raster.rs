@@ -342,6 +342,26 @@ impl Grid {
     }
 }
 
+impl Grid {
+    /// Sets `hit[px]` (row-major, one flag per pixel) for every pixel whose centre ray hits one
+    /// of `mesh`'s triangles, at any depth; pixels already set are not tested again. For
+    /// coverage questions (which pixels does a set of organs cover), where no depth is needed.
+    pub(crate) fn mark_hits(&self, mesh: &RasterMesh, hit: &mut [bool]) {
+        for t in &mesh.tris {
+            let Some((a_lo, a_hi, b_lo, b_hi)) = self.coverage(t) else { continue };
+            for b in b_lo..=b_hi {
+                let row = (b - self.b0) as usize * self.w;
+                for a in a_lo..=a_hi {
+                    let px = row + (a - self.a0) as usize;
+                    if !hit[px] && t.toi(&self.rays[px]).is_some() {
+                        hit[px] = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Sutherland–Hodgman clip of triangle `q` to `z ≥ zn` (`keep_front`) or `z ≤ zn`.
 fn clip(q: &[Vec3; 3], zn: f32, keep_front: bool) -> ([Vec3; 4], usize) {
     let inside = |p: Vec3| if keep_front { p.z >= zn } else { p.z <= zn };

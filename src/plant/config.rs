@@ -117,9 +117,9 @@ impl CountSpan {
 pub struct RowConfig {
     /// Number of parallel rows.
     pub rows: CountSpan,
-    /// Stems per row.
+    /// Plants per row (one stem each unless `stem.training` gives plants several).
     pub stems_per_row: CountSpan,
-    /// Distance between neighbouring stems of a row, metres.
+    /// Distance between neighbouring plants of a row, metres (unless `plant_density` is set).
     pub stem_spacing: Span,
     /// Distance between rows, metres.
     pub row_spacing: Span,
@@ -136,6 +136,10 @@ pub struct RowConfig {
     /// margin), replacing `stem_spacing`. Absent: `stem_spacing` is sampled per gap.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant_density: Option<Span>,
+    /// Staggered planting: every second row (rows 1, 3, …) starts this fraction of its plant
+    /// spacing further along x, so the plants of a double row zigzag. Absent: rows start level.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stagger: Option<f64>,
 }
 
 impl Default for RowConfig {
@@ -148,6 +152,7 @@ impl Default for RowConfig {
             position_jitter: 0.02,
             path_width: None,
             plant_density: None,
+            stagger: None,
         }
     }
 }
@@ -176,7 +181,11 @@ pub struct StemConfig {
 }
 
 /// Multi-stem training (`[plant.stem.training]`): every plant grows several stems from one base,
-/// each leaning away from vertical, so that the stems of a plant form a V (2 stems) or a fan.
+/// each leaning away from vertical and fanned out, so that the two stems of a plant form a V
+/// across the row (3 stems: a V plus one along the row).
+///
+/// Stem `k` of `n` leans toward azimuth `centre + fan_deg · (k/(n − 1) − ½)` plus a uniform
+/// jitter, where `centre` is along the row, +x and −x from plant to plant (one stem: `centre`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingConfig {
@@ -184,14 +193,15 @@ pub struct TrainingConfig {
     pub stems_per_plant: CountSpan,
     /// Lean of each stem from vertical, degrees.
     pub lean_deg: Span,
-    /// Stem `k` of `n` leans toward azimuth `90° + 360°·k/n` (across the row first) plus a
-    /// uniform jitter of this many degrees (±).
+    /// Azimuth between the first and the last stem of a plant, degrees.
+    pub fan_deg: f64,
+    /// Uniform jitter of each stem's lean azimuth, degrees (±).
     pub azimuth_jitter_deg: f64,
 }
 
 impl Default for TrainingConfig {
     fn default() -> Self {
-        Self { stems_per_plant: CountSpan(2, 3), lean_deg: Span(4.0, 10.0), azimuth_jitter_deg: 20.0 }
+        Self { stems_per_plant: CountSpan(2, 3), lean_deg: Span(8.0, 18.0), fan_deg: 180.0, azimuth_jitter_deg: 15.0 }
     }
 }
 
@@ -371,41 +381,45 @@ pub struct PlantConfig {
 
 impl PlantConfig {
     /// The `greenhouse` preset: a section of a commercial, V-trained sweet-pepper crop. Every
-    /// range with its source (`choice` = not measured, picked to look like such a crop and to
-    /// meet the canopy targets of docs/design-canopy.md; tuned on dataset seed 7):
+    /// range with its source; `choice` marks a value nobody measured for us, picked to look like
+    /// such a crop and to meet the canopy targets of docs/design-canopy.md (tuned on dataset
+    /// seed 7, reported on another):
     ///
-    /// * One double row: 2 rows `row_spacing` 0.40–0.50 m apart (choice) with a path of
-    ///   `path_width` 0.70–0.90 m to the next pair (choice; a glasshouse pepper density trial
-    ///   used 0.80 m between single rows: Turkish J. Agric. For. 27(1), article 5,
-    ///   journals.tubitak.gov.tr/agriculture/vol27/iss1/5).
+    /// * One double row (2 rows), the rows of the pair `row_spacing` 0.45–0.55 m apart, a path of
+    ///   `path_width` 0.55–0.70 m to the next pair (choice; a glasshouse pepper density trial
+    ///   used 0.80 m between single rows: Turkish J. Agric. For. 27(1), article 5), the second
+    ///   row staggered by half a plant spacing (`stagger` 0.5, choice).
     /// * `plant_density` 3.0–3.8 plants/m² (the two upper densities, 3.0 and 3.8 plants/m², of
     ///   the V-trellised crop in Jovicich, Cantliffe & Stoffella, "Fruit yield and quality of
     ///   greenhouse-grown bell pepper as influenced by density, container, and trellis
-    ///   system"); 3–4 plants per row.
+    ///   system"); 3 plants per row (choice: the scene's length).
     /// * `stem.training`: 2–3 stems per plant from one base (the two-stem V-system of Jovicich
-    ///   et al.; one to four shoots per plant in the Turkish trial), leaning 4–10° across the row
-    ///   (choice), so 6–11 stems/m² (a Belgian bell-pepper crop ran 7.1 stems/m²: "The effect of
-    ///   low-haze diffuse glass on greenhouse tomato and bell pepper production and light
-    ///   distribution properties").
+    ///   et al.; one to four shoots per plant in the Turkish trial), leaning 8–18° from vertical
+    ///   in a V across the row (choice), so 6–11 stems/m² (a Belgian bell-pepper crop ran
+    ///   7.1 stems/m²: "The effect of low-haze diffuse glass on greenhouse tomato and bell pepper
+    ///   production and light distribution properties").
     /// * Stems 1.0–1.4 m (choice: the working section of a crop that grows 3–4 m in a season),
-    ///   internodes 0.05–0.08 m (choice).
+    ///   base radius 8–12 mm, internodes 0.05–0.08 m, curvature ≤ 3 % (choice).
     /// * One leaf per node plus 1–2 side-shoot leaves kept after pruning (`leaf.side_shoot`), so
     ///   2–3 leaves per node (choice, after the usual pruning of side shoots above their first
     ///   leaf); stub 0.01–0.04 m (choice).
-    /// * Ovate blades only, 0.10–0.20 m long, width 0.45–0.60 of the length (choice: mature
-    ///   bell-pepper leaves are ovate, 5–15 cm; greenhouse leaves are at the large end),
-    ///   petioles 0.03–0.07 m (choice; petioles reach 10 cm).
-    /// * Fruits: at nodes between 25 % and 85 % of the stem height (the harvest zone, choice),
-    ///   with probability 0.5 per node, at most 4 per stem (choice).
+    /// * Ovate blades only, 0.12–0.22 m long, width 0.45–0.60 of the length (choice: mature
+    ///   bell-pepper leaves are ovate, 5–15 cm, larger on big-fruited plants; greenhouse leaves
+    ///   sit at the large end), petioles 0.04–0.08 m (choice; petioles reach 10 cm), held a
+    ///   little flatter than the default's (petiole 5–45° above horizontal, midrib bend 10–40°,
+    ///   droop 0–25°, choice).
+    /// * Fruits at nodes between 25 % and 85 % of the stem height (the harvest zone, choice),
+    ///   with probability 0.35 per node, at most 3 per stem (choice).
     pub fn greenhouse() -> Self {
         let d = Self::default();
         Self {
             row: RowConfig {
                 rows: CountSpan(2, 2),
-                stems_per_row: CountSpan(3, 4),
-                row_spacing: Span(0.40, 0.50),
-                path_width: Some(Span(0.70, 0.90)),
+                stems_per_row: CountSpan(3, 3),
+                row_spacing: Span(0.45, 0.55),
+                path_width: Some(Span(0.55, 0.70)),
                 plant_density: Some(Span(3.0, 3.8)),
+                stagger: Some(0.5),
                 ..d.row
             },
             stem: StemConfig {
@@ -420,14 +434,17 @@ impl PlantConfig {
             },
             leaf: LeafConfig {
                 per_node: CountSpan(1, 1),
-                blade_length: Span(0.10, 0.20),
+                blade_length: Span(0.12, 0.22),
                 ovate_width_ratio: Span(0.45, 0.60),
                 lanceolate_probability: 0.0,
-                petiole_length: Span(0.03, 0.07),
+                petiole_length: Span(0.04, 0.08),
+                elevation_deg: Span(5.0, 45.0),
+                midrib_curvature_deg: Span(10.0, 40.0),
+                droop_deg: Span(0.0, 25.0),
                 side_shoot: Some(SideShootConfig::default()),
                 ..d.leaf
             },
-            fruit: FruitConfig { probability_per_node: 0.5, zone: Span(0.25, 0.85), max_per_stem: 4, ..d.fruit },
+            fruit: FruitConfig { probability_per_node: 0.35, zone: Span(0.25, 0.85), max_per_stem: 3, ..d.fruit },
             placement: d.placement,
         }
     }
@@ -490,6 +507,9 @@ impl PlantConfig {
         if let Some(d) = r.plant_density {
             c.positive_span("plant_density", d, 100.0);
         }
+        if let Some(f) = r.stagger {
+            c.scalar("stagger", f, 0.0, 1.0);
+        }
         let mut err = c.error.take();
 
         let mut c = Check { prefix: "plant.stem", error: None };
@@ -506,6 +526,7 @@ impl PlantConfig {
             let mut c = Check { prefix: "plant.stem.training", error: None };
             c.count("stems_per_plant", t.stems_per_plant, 1, 6);
             c.span("lean_deg", t.lean_deg, 0.0, 45.0);
+            c.scalar("fan_deg", t.fan_deg, 0.0, 360.0);
             c.scalar("azimuth_jitter_deg", t.azimuth_jitter_deg, 0.0, 180.0);
             err = err.or(c.error.take());
         }

@@ -4,6 +4,8 @@
 //! [`scene_layout`] can replay it from the config and the scene seed alone (the canopy
 //! statistics of a dataset on disk need it; `scene.json` does not store it).
 //!
+//! Staggered rows (`stagger`) start their first plant a fraction of the spacing further along.
+//!
 //! Footprint (DESIGN.md, canopy statistics): row `r` is credited with the rectangle
 //! `[x_first − s_r/2, x_last + s_r/2] × [y_r − g_below/2, y_r + g_above/2]`, where `x_first`,
 //! `x_last` are its first and last nominal plant positions (before jitter), `s_r` its plant
@@ -117,7 +119,12 @@ pub(super) fn sample_layout(r: &RowConfig, rng: &mut ChaCha8Rng) -> Layout {
             y += g;
         }
         let n = sample_count(rng, r.stems_per_row);
-        let mut x = 0.0;
+        // A staggered row starts a fraction of the (fixed, or mean) plant spacing further on.
+        let x0 = match r.stagger {
+            Some(f) if row % 2 == 1 => f * fixed_spacing.unwrap_or_else(|| middle(r.stem_spacing)),
+            _ => 0.0,
+        };
+        let mut x = x0;
         for i in 0..n {
             if i > 0 {
                 x += match fixed_spacing {
@@ -132,9 +139,9 @@ pub(super) fn sample_layout(r: &RowConfig, rng: &mut ChaCha8Rng) -> Layout {
         let spacing = match (fixed_spacing, n) {
             (Some(s), _) => s,
             (None, 0 | 1) => middle(r.stem_spacing),
-            (None, n) => x / (n - 1) as f64,
+            (None, n) => (x - x0) / (n - 1) as f64,
         };
-        nominal.push((y, 0.0, x, spacing));
+        nominal.push((y, x0, x, spacing));
     }
     // Centre the strip on the origin (by the jittered bases' bounding box).
     let mut c = Vec3::ZERO;

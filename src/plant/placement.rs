@@ -38,6 +38,16 @@ impl Proxy {
     }
 }
 
+/// What [`Placement::admit`] found.
+pub enum Admission {
+    /// Collision-free; the organ's proxy.
+    Free(Proxy),
+    /// It intersects an organ it must keep apart from.
+    Collides,
+    /// Its mesh makes no proxy.
+    Degenerate,
+}
+
 /// An organ proposed for placement.
 pub struct Candidate<'a> {
     /// Plant index.
@@ -93,24 +103,36 @@ impl Placement {
     /// Whether the candidates (placed together, e.g. a peduncle and its fruit) collide with any
     /// accepted organ under the rules above. Candidates are not tested against each other.
     pub fn collides(&self, candidates: &[(Candidate<'_>, &Proxy)]) -> bool {
-        for (c, proxy) in candidates {
-            let aabb = aabb_of(c.mesh);
-            for leaf in self.bvh.intersect_aabb(&aabb) {
-                let p = &self.placed[leaf as usize];
-                let a = Kin { plant: c.plant, class: c.class, id: c.id, parent: c.parent };
-                let b = Kin { plant: p.plant, class: p.class, id: p.id, parent: p.parent };
-                if !must_separate(a, b) {
-                    continue;
-                }
-                let hit =
-                    parry3d::query::intersection_test(&Pose::IDENTITY, proxy.shape(), &Pose::IDENTITY, p.proxy.shape());
-                // An unsupported pair counts as a collision: the check must stay conservative.
-                if hit.map(|h| h.intersecting).unwrap_or(true) {
-                    return true;
-                }
+        candidates.iter().any(|(c, proxy)| self.collides_one(c, proxy))
+    }
+
+    /// Whether one candidate collides with any accepted organ under the rules above.
+    pub fn collides_one(&self, c: &Candidate<'_>, proxy: &Proxy) -> bool {
+        let aabb = aabb_of(c.mesh);
+        for leaf in self.bvh.intersect_aabb(&aabb) {
+            let p = &self.placed[leaf as usize];
+            let a = Kin { plant: c.plant, class: c.class, id: c.id, parent: c.parent };
+            let b = Kin { plant: p.plant, class: p.class, id: p.id, parent: p.parent };
+            if !must_separate(a, b) {
+                continue;
+            }
+            let hit =
+                parry3d::query::intersection_test(&Pose::IDENTITY, proxy.shape(), &Pose::IDENTITY, p.proxy.shape());
+            // An unsupported pair counts as a collision: the check must stay conservative.
+            if hit.map(|h| h.intersecting).unwrap_or(true) {
+                return true;
             }
         }
         false
+    }
+
+    /// Whether a candidate can be placed, with its proxy if so.
+    pub fn admit(&self, c: &Candidate<'_>) -> Admission {
+        match Proxy::new(c.class, c.mesh) {
+            None => Admission::Degenerate,
+            Some(p) if self.collides_one(c, &p) => Admission::Collides,
+            Some(p) => Admission::Free(p),
+        }
     }
 
     /// Records an accepted organ.

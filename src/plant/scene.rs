@@ -4,7 +4,7 @@ use super::builders::{self, FruitShapeParams, LeafShapeParams};
 use super::config::{PlantConfig, Span};
 use super::layout::{Layout, sample, sample_count, sample_layout};
 use super::organ::{BladeShape, FruitShape, Organ, OrganClass, OrganParams};
-use super::placement::{Candidate, Placement, Proxy};
+use super::placement::{Admission, Candidate, Placement};
 use parry3d::math::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -152,25 +152,32 @@ impl Builder<'_> {
         for _ in 0..self.cfg.placement.max_attempts {
             let id = self.next_id();
             let group = propose(&mut self.rng, id);
-            let proxies: Option<Vec<Proxy>> = group.iter().map(|o| Proxy::new(o.class, &o.mesh)).collect();
-            let Some(proxies) = proxies else {
+            // Organ by organ: a group is rejected at its first organ that collides (the same
+            // decision as testing them all), so the proxies after it are never built.
+            let mut proxies = Vec::with_capacity(group.len());
+            let mut degenerate = false;
+            for o in &group {
+                let c = Candidate { plant: o.plant, class: o.class, id: o.id, parent: o.parent, mesh: &o.mesh };
+                match self.placement.admit(&c) {
+                    Admission::Free(p) => proxies.push(p),
+                    Admission::Collides => break,
+                    Admission::Degenerate => {
+                        degenerate = true;
+                        break;
+                    }
+                }
+            }
+            if degenerate {
+                // A mesh without a proxy counts once, for the group's class.
                 self.stats.rejected_attempts.bump(class);
                 continue;
-            };
-            let candidates: Vec<(Candidate<'_>, &Proxy)> = group
-                .iter()
-                .zip(&proxies)
-                .map(|(o, p)| {
-                    (Candidate { plant: o.plant, class: o.class, id: o.id, parent: o.parent, mesh: &o.mesh }, p)
-                })
-                .collect();
-            if self.placement.collides(&candidates) {
+            }
+            if proxies.len() < group.len() {
                 for o in &group {
                     self.stats.rejected_attempts.bump(o.class);
                 }
                 continue;
             }
-            drop(candidates);
             let mut ids = Vec::new();
             for (o, proxy) in group.into_iter().zip(proxies) {
                 let c = Candidate { plant: o.plant, class: o.class, id: o.id, parent: o.parent, mesh: &o.mesh };
@@ -415,16 +422,18 @@ pub fn generate_scene_with_layout(cfg: &PlantConfig, seed: u64) -> (Scene, Layou
     // was dropped get none.
     let mut stems = Vec::new();
     let mut plants = 0u32;
-    for base in &layout.plants {
-        let base = base.position;
+    for (p, base) in layout.plants.iter().enumerate() {
         let leans: Vec<Option<f64>> = match &cfg.stem.training {
             None => vec![None],
             Some(t) => {
                 let n = sample_count(&mut b.rng, t.stems_per_plant);
-                let first = if b.rng.random_bool(0.5) { 90.0 } else { 270.0 };
-                (0..n).map(|k| Some(first + 360.0 * k as f64 / n as f64)).collect()
+                let centre = if p % 2 == 0 { 0.0 } else { 180.0 };
+                let (first, step) =
+                    if n > 1 { (centre - 0.5 * t.fan_deg, t.fan_deg / (n - 1) as f64) } else { (centre, 0.0) };
+                (0..n).map(|k| Some(first + step * k as f64)).collect()
             }
         };
+        let base = base.position;
         let mut placed_any = false;
         for lean in leans {
             let plant = plants;
