@@ -46,7 +46,7 @@ fn same_seed_gives_identical_bytes_whatever_the_threads() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let ta = tree(&a);
-    assert_eq!(ta.len(), 1 + 4 * 3, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
+    assert_eq!(ta.len(), 2 + 4 * 3, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
     assert!(ta == tree(&b), "thread count changed the bytes");
     let o = sgdor(&["generate", "--scenes", "4", "--seed", "8", "--out", c.to_str().unwrap()]);
     assert!(o.status.success());

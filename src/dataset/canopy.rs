@@ -380,3 +380,140 @@ pub fn canopy_table(mean: &CanopyRow) -> String {
     );
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::occlusion::{FruitFrame, FruitLabels, LeafLabels};
+    use crate::plant::mesh::{OrganMesh, PART_PETIOLE};
+    use crate::plant::{Organ, OrganParams, PlacementStats, RowFootprint};
+    use parry3d::math::Vec3;
+
+    /// A flat horizontal rectangle `[x0, x1] × [y0, y1]` at height `z`, two triangles of `part`.
+    fn rect(x0: f32, x1: f32, y0: f32, y1: f32, z: f32, part: u8) -> OrganMesh {
+        OrganMesh {
+            vertices: vec![Vec3::new(x0, y0, z), Vec3::new(x1, y0, z), Vec3::new(x1, y1, z), Vec3::new(x0, y1, z)],
+            faces: vec![[0, 1, 2], [0, 2, 3]],
+            parts: vec![part; 2],
+        }
+    }
+
+    fn leaf(id: u32, mesh: OrganMesh) -> Organ {
+        Organ {
+            id,
+            class: OrganClass::Leaf,
+            plant: 0,
+            parent: None,
+            socket: Vec3::ZERO,
+            skeleton: vec![Vec3::ZERO, Vec3::Z],
+            params: OrganParams::Leaf {
+                shape: crate::plant::BladeShape::Ovate,
+                blade_length: 0.2,
+                blade_width: 0.1,
+                petiole_length: 0.0,
+                petiole_radius: 0.001,
+                azimuth_deg: 0.0,
+                elevation_deg: 0.0,
+                midrib_curvature_deg: 0.0,
+                droop_deg: 0.0,
+                twist_deg: 0.0,
+                cupping: 0.0,
+            },
+            mesh,
+        }
+    }
+
+    fn layout(x: [f64; 2], y: [f64; 2]) -> Layout {
+        Layout { plants: Vec::new(), rows: vec![RowFootprint { x, y }] }
+    }
+
+    /// One flat 0.2 m × 0.1 m blade over a 0.6 m × 0.4 m footprint, its edges between pixel
+    /// centres: LAI = cover = 0.02 / 0.24 = 1/12 exactly (1,250 of 15,000 pixels at 4 mm).
+    #[test]
+    fn one_flat_leaf_gives_the_exact_lai_and_cover() {
+        let fp = layout([-0.2, 0.4], [-0.1, 0.3]);
+        let scene =
+            Scene { seed: 0, organs: vec![leaf(0, rect(0.0, 0.2, 0.0, 0.1, 0.5, 1))], stats: Default::default() };
+        let c = scene_canopy(0, &scene, &fp, None, 0.004).unwrap();
+        assert!((c.blade_area - 0.02).abs() < 1e-7, "{}", c.blade_area);
+        assert!((c.footprint_area - 0.24).abs() < 1e-12);
+        assert_eq!(c.cover, TopCover { pixels: 15_000, covered: 1_250 });
+        let rows = canopy_rows(&[c]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!((rows[0].lai, rows[0].top_cover), (0.083333, 0.083333));
+        assert_eq!(rows[1].scene, "mean");
+        assert_eq!(rows[1].lai, 0.083333);
+        assert_eq!((rows[0].union_max, rows[0].push_union, rows[0].leaves_per_stem), (None, None, None));
+
+        // A second blade straight above doubles the LAI, not the cover; a petiole-only leaf adds
+        // cover but no blade area; a blade half outside the footprint adds all its area to the
+        // LAI and only its inside half to the cover.
+        let organs = vec![
+            leaf(0, rect(0.0, 0.2, 0.0, 0.1, 0.5, 1)),
+            leaf(1, rect(0.0, 0.2, 0.0, 0.1, 0.7, 2)),
+            leaf(2, rect(-0.2, -0.1, 0.2, 0.3, 0.6, PART_PETIOLE)),
+            leaf(3, rect(0.3, 0.5, 0.2, 0.3, 0.6, 1)),
+        ];
+        let scene = Scene { seed: 0, organs, stats: PlacementStats::default() };
+        let c = scene_canopy(0, &scene, &fp, None, 0.004).unwrap();
+        assert!((c.blade_area - 0.06).abs() < 1e-7, "{}", c.blade_area);
+        // 1,250 + 25 × 25 (petiole leaf) + 25 × 25 (the inside half of the last blade).
+        assert_eq!(c.cover.covered, 1_250 + 625 + 625);
+        assert_eq!(c.leaves, 4);
+    }
+
+    fn fruit(union: [f32; K], potentials: &[[f32; K]]) -> FruitLabels {
+        FruitLabels {
+            fruit: 9,
+            frame: FruitFrame { origin: [0.0; 3], x: [1.0, 0.0, 0.0], y: [0.0, 1.0, 0.0], z: [0.0, 0.0, 1.0] },
+            silhouette_px: [100; K],
+            union,
+            union_all: union,
+            dominant: [None; K],
+            candidates: potentials
+                .iter()
+                .enumerate()
+                .map(|(i, p)| LeafLabels { leaf: i as u32, potential: *p, exclusive: [0.0; K], mass: *p })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn push_queries_bin_their_occluders() {
+        // Direction 0: U 0.5, leaves with potential > 0: 3 → bin 3. Direction 1: U 0.3 (a push
+        // query) with none → bin 0. Direction 2: U 0.29, not a query. All others U 0.
+        let mut union = [0.0; K];
+        (union[0], union[1], union[2]) = (0.5, 0.3, 0.29);
+        let mut p = [[0.0f32; K]; 4];
+        for leaf in p.iter_mut().take(3) {
+            leaf[0] = 0.1;
+        }
+        p[3][2] = 0.2;
+        let labels = SceneLabels {
+            variant: LabelVariant::Zbuf,
+            voxel_size: 0.004,
+            eps_pot: 0.02,
+            fruits: vec![fruit(union, &p)],
+        };
+        let s = label_sums(&labels);
+        assert_eq!((s.fruits, s.queries), (1, 2));
+        assert_eq!(s.occluders, [1, 0, 0, 1, 0, 0, 0]);
+        assert!((s.union_max - 0.5).abs() < 1e-6 && (s.union_mean - 1.09 / K as f64).abs() < 1e-6);
+        assert!((s.query_union - 0.8).abs() < 1e-6);
+        let (push_union, shares, multi) = query_figures(&s);
+        assert_eq!((push_union, shares[0], shares[3], multi), (Some(0.4), Some(0.5), Some(0.5), Some(0.5)));
+    }
+
+    #[test]
+    fn the_csv_reads_back_equal() {
+        let fp = layout([0.0, 1.0], [0.0, 1.0]);
+        let scene =
+            Scene { seed: 0, organs: vec![leaf(0, rect(0.0, 0.5, 0.0, 0.5, 0.5, 1))], stats: Default::default() };
+        let rows = canopy_rows(&[scene_canopy(3, &scene, &fp, None, 0.004).unwrap()]);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(CANOPY_CSV);
+        std::fs::write(&path, canopy_csv(&rows).unwrap()).unwrap();
+        assert_eq!(read_canopy_csv(&path).unwrap(), rows);
+        assert_eq!(rows[0].scene, "00003");
+    }
+}

@@ -116,10 +116,7 @@ impl Placement {
             if !must_separate(a, b) {
                 continue;
             }
-            let hit =
-                parry3d::query::intersection_test(&Pose::IDENTITY, proxy.shape(), &Pose::IDENTITY, p.proxy.shape());
-            // An unsupported pair counts as a collision: the check must stay conservative.
-            if hit.map(|h| h.intersecting).unwrap_or(true) {
+            if shapes_intersect(proxy.shape(), p.proxy.shape()) {
                 return true;
             }
         }
@@ -149,7 +146,18 @@ pub fn organs_intersect(a_class: OrganClass, a: &OrganMesh, b_class: OrganClass,
     let (Some(pa), Some(pb)) = (Proxy::new(a_class, a), Proxy::new(b_class, b)) else {
         return true;
     };
-    parry3d::query::intersection_test(&Pose::IDENTITY, pa.shape(), &Pose::IDENTITY, pb.shape())
-        .map(|h| h.intersecting)
-        .unwrap_or(true)
+    shapes_intersect(pa.shape(), pb.shape())
+}
+
+/// parry's intersection test, asked both ways round: between two triangle meshes it is not
+/// symmetric (two crossing leaf blades of a dense greenhouse scene tested intersecting one way
+/// and free the other), so a pair counts as intersecting when either order says so. An
+/// unsupported pair counts as intersecting: the check must stay conservative.
+fn shapes_intersect(a: &dyn Shape, b: &dyn Shape) -> bool {
+    let test = |x: &dyn Shape, y: &dyn Shape| {
+        parry3d::query::intersection_test(&Pose::IDENTITY, x, &Pose::IDENTITY, y)
+            .map(|h| h.intersecting)
+            .unwrap_or(true)
+    };
+    test(a, b) || test(b, a)
 }
