@@ -95,7 +95,50 @@ impl PointCloud {
 
 /// Integer voxel index of a point on the world-aligned grid of edge `s`.
 pub fn voxel_key(p: Vec3, s: f32) -> [i32; 3] {
-    [(p.x / s).floor() as i32, (p.y / s).floor() as i32, (p.z / s).floor() as i32]
+    [floor_i32(p.x / s), floor_i32(p.y / s), floor_i32(p.z / s)]
+}
+
+/// `x.floor() as i32` without the libm call (it dominated the cloud sampler's profile): the
+/// truncation, one lower where that rounded up. The same for every input, NaN (0) and values
+/// beyond the i32 range (saturated) included.
+#[inline]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x { t.saturating_sub(1) } else { t }
+}
+
+/// `cdf.partition_point(|&c| c <= r)` (the face an area sample falls on), started from a bucket
+/// table: buckets split `[0, total)` evenly and each knows the answers at its edges, so the
+/// search runs over a face or two. An `r` that rounding puts in a neighbouring bucket is caught
+/// by checking the answer's brackets and searched in full, so the result is always the same.
+struct FaceSearch<'a> {
+    cdf: &'a [f64],
+    /// Buckets per unit of `r`.
+    scale: f64,
+    /// Per bucket edge `i`: the answer for `r = i / scale`.
+    edges: Vec<usize>,
+}
+
+impl<'a> FaceSearch<'a> {
+    fn new(cdf: &'a [f64], total: f64) -> Self {
+        let buckets = cdf.len().max(1);
+        let scale = buckets as f64 / total;
+        let edges = (0..=buckets).map(|i| cdf.partition_point(|&c| c <= i as f64 / scale)).collect();
+        Self { cdf, scale, edges }
+    }
+
+    #[inline]
+    fn find(&self, r: f64) -> usize {
+        let b = ((r * self.scale) as usize).min(self.edges.len() - 2);
+        let (lo, hi) = (self.edges[b], self.edges[b + 1]);
+        let below = lo == 0 || self.cdf[lo - 1] <= r;
+        let above = hi >= self.cdf.len() || self.cdf[hi] > r;
+        if below && above {
+            lo + self.cdf[lo..hi].partition_point(|&c| c <= r)
+        } else {
+            self.cdf.partition_point(|&c| c <= r)
+        }
+    }
 }
 
 /// Samples one organ and reduces it to one point per voxel (the mean of its samples, which lies
@@ -114,10 +157,11 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
     }
     let n = ((total / (s as f64 * s as f64)) * cfg.samples_per_voxel_area).ceil() as usize;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let faces = FaceSearch::new(&cdf, total);
     let mut samples: Vec<([i32; 3], Vec3, bool)> = Vec::with_capacity(n);
     for _ in 0..n {
         let r = rng.random_range(0.0..total);
-        let f = cdf.partition_point(|&c| c <= r).min(mesh.faces.len() - 1);
+        let f = faces.find(r).min(mesh.faces.len() - 1);
         let [a, b, c] = mesh.triangle(f);
         let (mut u, mut v): (f32, f32) = (rng.random(), rng.random());
         if u + v > 1.0 {
@@ -188,6 +232,38 @@ mod tests {
     use super::*;
     use crate::plant::{PlantConfig, generate_scene};
     use std::collections::HashSet;
+
+    #[test]
+    fn bucketed_face_search_equals_the_binary_search() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for n in [1usize, 2, 7, 300] {
+            let mut cdf = Vec::new();
+            let mut total = 0.0;
+            for i in 0..n {
+                // Zero-area faces too, which make equal neighbours.
+                total += if i % 5 == 3 { 0.0 } else { rng.random_range(0.0..1e-3) };
+                cdf.push(total);
+            }
+            let search = FaceSearch::new(&cdf, total);
+            let mut rs: Vec<f64> = (0..20_000).map(|_| rng.random_range(0.0..total)).collect();
+            rs.extend(cdf.iter().copied().filter(|&c| c < total));
+            rs.push(0.0);
+            for r in rs {
+                assert_eq!(search.find(r), cdf.partition_point(|&c| c <= r), "n {n} r {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_floor_equals_floor() {
+        let mut xs = vec![0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999_8, -2.999_999_8, f32::NAN];
+        xs.extend([f32::INFINITY, f32::NEG_INFINITY, 3e9, -3e9, 2_147_483_520.0, -2_147_483_648.0, 8_388_609.0]);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        xs.extend((0..100_000).map(|_| rng.random_range(-3000.0f32..3000.0)));
+        for x in xs {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
+    }
 
     #[test]
     fn one_point_per_voxel_per_instance() {

@@ -409,7 +409,8 @@ impl PlantConfig {
     ///   little flatter than the default's (petiole 5–45° above horizontal, midrib bend 10–40°,
     ///   droop 0–25°, choice).
     /// * Fruits at nodes between 25 % and 85 % of the stem height (the harvest zone, choice),
-    ///   with probability 0.35 per node, at most 3 per stem (choice).
+    ///   with probability 0.25 per node, at most 3 per stem (choice; fewer fruits also keep the
+    ///   labelling cost down).
     pub fn greenhouse() -> Self {
         let d = Self::default();
         Self {
@@ -444,7 +445,7 @@ impl PlantConfig {
                 side_shoot: Some(SideShootConfig::default()),
                 ..d.leaf
             },
-            fruit: FruitConfig { probability_per_node: 0.35, zone: Span(0.25, 0.85), max_per_stem: 3, ..d.fruit },
+            fruit: FruitConfig { probability_per_node: 0.25, zone: Span(0.25, 0.85), max_per_stem: 3, ..d.fruit },
             placement: d.placement,
         }
     }
