@@ -98,6 +98,13 @@ pub fn voxel_key(p: Vec3, s: f32) -> [i32; 3] {
     [floor_i32(p.x / s), floor_i32(p.y / s), floor_i32(p.z / s)]
 }
 
+/// A voxel key packed into one integer in the same order (components within ±2²⁰).
+#[inline]
+fn pack_key(k: [i32; 3]) -> u64 {
+    const HALF: i64 = 1 << 20;
+    (((k[0] as i64 + HALF) as u64) << 42) | (((k[1] as i64 + HALF) as u64) << 21) | (k[2] as i64 + HALF) as u64
+}
+
 /// `x.floor() as i32` without the libm call (it dominated the cloud sampler's profile): the
 /// truncation, one lower where that rounded up. The same for every input, NaN (0) and values
 /// beyond the i32 range (saturated) included.
@@ -172,28 +179,32 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
         let shoot = organ.class == OrganClass::Leaf && mesh.parts[f] == PART_PETIOLE;
         samples.push((voxel_key(p, s), p, shoot));
     }
-    // The same order as sorting by the key itself (so the same bytes), compared as one integer
-    // when every component fits 21 bits (it does for any scene within ±4 km at 4 mm).
+    // Sorted by voxel key. When every key component fits 21 bits (any scene within ±4 km at
+    // 4 mm) the keys are packed into one integer, order-preserving, and 16-byte (key, index)
+    // pairs are sorted instead of the 28-byte samples: the sort sees the same comparisons on
+    // a sequence of the same length, so it makes the same permutation (tested below), and the
+    // cloud keeps its bytes.
     const HALF: i64 = 1 << 20;
     let fits = samples.iter().all(|x| x.0.iter().all(|&k| (-HALF..HALF).contains(&(k as i64))));
-    if fits {
-        let pack = |k: [i32; 3]| {
-            (((k[0] as i64 + HALF) as u64) << 42) | (((k[1] as i64 + HALF) as u64) << 21) | (k[2] as i64 + HALF) as u64
-        };
-        samples.sort_unstable_by_key(|x| pack(x.0));
+    let order: Vec<u32> = if fits && samples.len() < u32::MAX as usize {
+        let mut keyed: Vec<(u64, u32)> = samples.iter().enumerate().map(|(i, x)| (pack_key(x.0), i as u32)).collect();
+        keyed.sort_unstable_by_key(|x| x.0);
+        keyed.into_iter().map(|x| x.1).collect()
     } else {
         samples.sort_unstable_by_key(|x| x.0);
-    }
+        (0..samples.len() as u32).collect()
+    };
     let mut out = Vec::new();
     let mut i = 0;
-    while i < samples.len() {
-        let key = samples[i].0;
+    while i < order.len() {
+        let key = samples[order[i] as usize].0;
         let mut sum = Vec3::ZERO;
         let mut shoots = 0usize;
         let mut j = i;
-        while j < samples.len() && samples[j].0 == key {
-            sum += samples[j].1;
-            shoots += samples[j].2 as usize;
+        while j < order.len() && samples[order[j] as usize].0 == key {
+            let x = &samples[order[j] as usize];
+            sum += x.1;
+            shoots += x.2 as usize;
             j += 1;
         }
         let count = j - i;
@@ -232,6 +243,34 @@ mod tests {
     use super::*;
     use crate::plant::{PlantConfig, generate_scene};
     use std::collections::HashSet;
+
+    /// The sampler sorts (packed key, index) pairs; it must give the permutation that sorting
+    /// the samples themselves by key gives (the bytes of every cloud depend on it).
+    #[test]
+    fn index_sort_makes_the_same_permutation_as_the_sample_sort() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for n in [0usize, 1, 5, 31, 32, 33, 100, 1000, 20_000] {
+            let samples: Vec<([i32; 3], Vec3, bool)> = (0..n)
+                .map(|i| {
+                    let k = [rng.random_range(-3..3), rng.random_range(-2..2), rng.random_range(0..4)];
+                    (k, Vec3::splat(i as f32), i % 3 == 0)
+                })
+                .collect();
+            let mut direct = samples.clone();
+            direct.sort_unstable_by_key(|x| pack_key(x.0));
+            let mut keyed: Vec<(u64, u32)> =
+                samples.iter().enumerate().map(|(i, x)| (pack_key(x.0), i as u32)).collect();
+            keyed.sort_unstable_by_key(|x| x.0);
+            let via_index: Vec<_> = keyed.iter().map(|x| samples[x.1 as usize]).collect();
+            assert_eq!(via_index, direct, "n {n}");
+            // And packing keeps the order of the keys themselves.
+            let mut by_key = samples.clone();
+            by_key.sort_by_key(|x| x.0);
+            let mut by_pack = samples.clone();
+            by_pack.sort_by_key(|x| pack_key(x.0));
+            assert_eq!(by_key, by_pack);
+        }
+    }
 
     #[test]
     fn bucketed_face_search_equals_the_binary_search() {
