@@ -245,3 +245,20 @@ fn a_scenario_preset_is_overridden_key_by_key() {
     let plain = sgdor::sweep::scenario::parse_scenario(&text.replace("preset = \"greenhouse\"\n", ""), "s.toml");
     assert_ne!(plain.unwrap().plant.leaf, g.leaf);
 }
+
+#[test]
+fn shipped_scenarios_load_and_the_benchmarks_use_the_greenhouse_preset() {
+    let mut names = Vec::new();
+    for e in std::fs::read_dir("scenarios").unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let s = sgdor::sweep::load_scenario(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+            if ["push-distance", "crowding"].contains(&s.name.as_str()) {
+                assert_eq!(s.preset.as_deref(), Some("greenhouse"), "{}", p.display());
+                assert!(s.plant.stem.training.is_some() && s.plant.leaf.side_shoot.is_some());
+            }
+            names.push(s.name);
+        }
+    }
+    assert!(names.contains(&"push-distance".to_string()) && names.contains(&"crowding".to_string()));
+}

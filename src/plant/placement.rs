@@ -41,7 +41,7 @@ impl Proxy {
 /// What [`Placement::admit`] found.
 pub enum Admission {
     /// Collision-free; the organ's proxy.
-    Free(Proxy),
+    Free(Box<Proxy>),
     /// It intersects an organ it must keep apart from.
     Collides,
     /// Its mesh makes no proxy.
@@ -128,7 +128,7 @@ impl Placement {
         match Proxy::new(c.class, c.mesh) {
             None => Admission::Degenerate,
             Some(p) if self.collides_one(c, &p) => Admission::Collides,
-            Some(p) => Admission::Free(p),
+            Some(p) => Admission::Free(Box::new(p)),
         }
     }
 

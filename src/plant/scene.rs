@@ -159,7 +159,7 @@ impl Builder<'_> {
             for o in &group {
                 let c = Candidate { plant: o.plant, class: o.class, id: o.id, parent: o.parent, mesh: &o.mesh };
                 match self.placement.admit(&c) {
-                    Admission::Free(p) => proxies.push(p),
+                    Admission::Free(p) => proxies.push(*p),
                     Admission::Collides => break,
                     Admission::Degenerate => {
                         degenerate = true;
