@@ -179,12 +179,12 @@ fn bad_presets_are_one_line_errors_and_write_nothing() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "not one line: {e}");
-    assert!(e.contains("--preset") && e.contains("`glasshouse`") && e.contains("greenhouse"), "{e}");
+    assert!(e.contains("--preset") && e.contains("'glasshouse'") && e.contains("greenhouse"), "{e}");
     assert!(!out.exists());
     for args in [&["default-config", "--preset", "x"][..], &["bench", "generate", "--preset", "x"][..]] {
         let o = sgdor(args);
         assert_eq!(o.status.code(), Some(2));
-        assert!(stderr(&o).contains("`x`"), "{}", stderr(&o));
+        assert!(stderr(&o).contains("'x'") && stderr(&o).trim_end().lines().count() == 1, "{}", stderr(&o));
     }
     // A preset key of the wrong type in a config laid over the preset names file and key.
     let cfg = t.path().join("g.toml");

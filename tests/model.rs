@@ -11,7 +11,7 @@ use sgdor::model::{Model, ModelConfig};
 use sgdor::occlusion::K;
 use sgdor::plant::config::CountSpan;
 use sgdor::train::optim::AdamW;
-use sgdor::train::{TrainOptions, data, train, train_step};
+use sgdor::train::{TrainOptions, data, train, train_step, validation_metrics};
 use std::path::Path;
 use std::process::Command;
 use std::sync::Arc;
@@ -65,7 +65,7 @@ fn output_shapes_on_a_generated_scene() {
     let cfg = test_config();
     let model = Model::new(&cfg, 0).unwrap();
     let b = batch(&cfg, &src, Augment::NONE);
-    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, false);
+    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, false).unwrap();
     let n = src.nodes.len() as i64;
     let e = out.graphs[0].edges.len() as i64;
     let f = src.targets.as_ref().unwrap().fruits.len() as i64;
@@ -97,7 +97,7 @@ fn output_shapes_on_a_generated_scene() {
     for (v, _) in sgdor::model::VARIANTS {
         let c = test_config().with_variant(v).unwrap();
         let m = Model::new(&c, 0).unwrap();
-        let o = m.net.forward(&batch(&c, &src, Augment::NONE), Stage::Full, QueryMode::Predicted, false);
+        let o = m.net.forward(&batch(&c, &src, Augment::NONE), Stage::Full, QueryMode::Predicted, false).unwrap();
         assert_eq!(o.occl.unwrap().union_logits.size()[1], K as i64, "variant {v}");
     }
 }
@@ -110,7 +110,7 @@ fn one_full_step_gives_every_parameter_a_gradient() {
     let cfg = test_config();
     let model = Model::new(&cfg, 0).unwrap();
     let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
-    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, true);
+    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, true).unwrap();
     let tg = sgdor::train::targets::build_targets(&b, &out, &cfg, &[1.0; 4]).unwrap();
     let losses = sgdor::train::targets::compute_losses(&out, &tg, &cfg, Stage::Full);
     for (name, l) in sgdor::model::losses::LOSS_NAMES.iter().zip(losses.values()) {
@@ -128,22 +128,48 @@ fn one_full_step_gives_every_parameter_a_gradient() {
     assert!(missing.is_empty(), "parameters without gradient: {missing:?}");
 }
 
+/// A narrow network (32 wide, 32 points per instance, 2 GNN layers, 1 attention layer, no
+/// dropout): a step costs a fraction of the cpu preset's, and the same layers are all there.
+fn overfit_config() -> ModelConfig {
+    let mut c = test_config();
+    c.encoder.points = 32;
+    c.encoder.levels[0].npoint = 8;
+    c.encoder.global_mlp = vec![64, 64];
+    c.local_hidden = 32;
+    c.gnn_layers = 2;
+    c.gnn_hidden = 32;
+    c.head_hidden = 32;
+    c.dropout = 0.0;
+    c.occlusion.layers = 1;
+    c.occlusion.width = 32;
+    c.occlusion.heads = 2;
+    c.occlusion.ffn = 64;
+    c.occlusion.attn_dim = 32;
+    c
+}
+
 #[test]
-fn two_hundred_steps_overfit_one_scene() {
+fn the_network_overfits_one_scene() {
     let t = tempfile::tempdir().unwrap();
     dataset(t.path(), 1, true);
     let src = source(t.path(), 0);
-    let cfg = test_config();
+    let cfg = overfit_config();
     let model = Model::new(&cfg, 0).unwrap();
     let mut opt = AdamW::new(&model.vs, cfg.train.betas, cfg.train.adam_eps, cfg.train.weight_decay);
     let b = batch(&cfg, &src, Augment::NONE);
     let w = data::class_weights(std::slice::from_ref(&src));
-    let (_, first) = train_step(&model, &mut opt, &b, Stage::Full, cfg.train.lr, &w).unwrap();
+    // A learning rate 10× the presets' fits the one scene in 50 steps.
+    let lr = 1e-2;
+    let (_, first) = train_step(&model, &mut opt, &b, Stage::Full, lr, &w).unwrap();
     let mut last = first;
-    for _ in 1..200 {
-        last = train_step(&model, &mut opt, &b, Stage::Full, cfg.train.lr, &w).unwrap().1;
+    for _ in 1..50 {
+        last = train_step(&model, &mut opt, &b, Stage::Full, lr, &w).unwrap().1;
     }
     assert!(last < 0.2 * first, "loss {first} → {last}");
+    // The scene's own metrics, scored as in training's validation (eval mode, predicted frames,
+    // another point sample of the same scene), near perfect.
+    let m = validation_metrics(&model, std::slice::from_ref(&src), &w).unwrap();
+    assert!(m.ndcg3 > 0.9 && m.local_acc > 0.9 && m.edge_f1 > 0.75, "{m:?}");
 }
 
 #[test]
@@ -168,8 +194,8 @@ fn save_then_load_gives_identical_outputs_and_same_seed_identical_losses() {
     model.save(&dir).unwrap();
     let loaded = Model::load(&dir).unwrap();
     let bt = batch(&cfg, &src, Augment::NONE);
-    let o1 = tch::no_grad(|| model.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false));
-    let o2 = tch::no_grad(|| loaded.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false));
+    let o1 = tch::no_grad(|| model.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false).unwrap());
+    let o2 = tch::no_grad(|| loaded.net.forward(&bt, Stage::Full, QueryMode::LabelsPredictedFrames, false).unwrap());
     let eq = |x: &tch::Tensor, y: &tch::Tensor| x.equal(y);
     let (h1, h2) = (o1.heads.unwrap(), o2.heads.unwrap());
     assert!(
@@ -210,13 +236,19 @@ fn training_folder_rules_and_eval_uses_the_model() {
     other.gnn_hidden = 64;
     let e = train(&opts(&part, &other, true)).unwrap_err().to_string();
     assert!(e.contains("different configuration"), "{e}");
-    // Training into a used folder without --resume is refused.
-    assert!(train(&opts(&full, &cfg, false)).unwrap_err().to_string().contains("--resume"));
+    // Training into a used folder without resuming is refused, naming the resume setting.
+    let e = train(&opts(&full, &cfg, false)).unwrap_err();
+    assert_eq!(
+        e.downcast_ref::<sgdor::error::SettingError>().map(|s| s.setting),
+        Some(sgdor::error::Setting::Resume),
+        "{e}"
+    );
+    assert!(e.to_string().contains("already holds a training run"), "{e}");
     // The model ranker fills the graph metrics.
     let eval = sgdor::rank::eval::evaluate(&sgdor::rank::eval::EvalOptions {
         dir: ds.clone(),
         rankers: vec![format!("model:{}", full.display())],
-        split: sgdor::rank::eval::SplitChoice::All,
+        split: sgdor::dataset::SplitChoice::All,
         variant: sgdor::occlusion::LabelVariant::Zbuf,
         progress: false,
     })
@@ -346,7 +378,7 @@ fn bad_checkpoints_and_unlabelled_datasets_give_one_line_errors() {
             "--out",
             ev.to_str().unwrap(),
         ]),
-        "--ranker model:",
+        "--ranker: model:",
     );
     // A dataset without labels.
     let nl = t.path().join("nl");
@@ -355,15 +387,15 @@ fn bad_checkpoints_and_unlabelled_datasets_give_one_line_errors() {
         &sgdor_cli(&["train", nl.to_str().unwrap(), "--out", t.path().join("x").to_str().unwrap()]),
         "no occlusion labels",
     );
-    // Unknown preset / variant.
-    one_line_error(
-        &sgdor_cli(&["train", ds.to_str().unwrap(), "--preset", "gpu", "--out", t.path().join("y").to_str().unwrap()]),
-        "unknown preset",
-    );
-    one_line_error(
-        &sgdor_cli(&["train", ds.to_str().unwrap(), "--variant", "A9", "--out", t.path().join("y").to_str().unwrap()]),
-        "unknown variant",
-    );
+    // Unknown preset / variant: clap's one-line usage error, listing the valid values.
+    let r =
+        sgdor_cli(&["train", ds.to_str().unwrap(), "--preset", "gpu", "--out", t.path().join("y").to_str().unwrap()]);
+    one_line_error(&r, "invalid value 'gpu' for '--preset");
+    one_line_error(&r, "paper, cpu");
+    let r =
+        sgdor_cli(&["train", ds.to_str().unwrap(), "--variant", "A9", "--out", t.path().join("y").to_str().unwrap()]);
+    one_line_error(&r, "invalid value 'A9' for '--variant");
+    one_line_error(&r, "M0, B0");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Canopy statistics: how dense a dataset's foliage is, and how much of it stands in front of the
 //! fruits. `canopy.csv` holds one row per scene and a final `mean` row; `sgdor generate` writes it
 //! after the scenes, and `sgdor summary` writes it when it is missing (a dataset made by an
-//! older version). Definitions: `docs/design-canopy.md`.
+//! older version). Definitions: `docs/design.md ("Canopies")`.
 //!
 //! * `lai`: one-sided blade area of all leaves (petioles excluded) / footprint area
 //!   ([`crate::plant::layout`]: Σ row length × row pitch).

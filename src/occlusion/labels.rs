@@ -2,19 +2,20 @@
 //! depth-ordered occluder lists into union / potential / exclusive / mass fractions.
 //!
 //! Every variant (voxel z-buffer, ray casts) only has to say, per silhouette pixel, which
-//! organs lie in front of the fruit and in what order; [`DirectionTally`] applies DESIGN.md's
-//! definitions, so the variants cannot drift apart in how they count.
+//! organs lie in front of the fruit and in what order; [`DirectionTally`] applies the
+//! definitions of docs/design.md#label-definitions, so the variants cannot drift apart in how they count.
 
 use super::frame::{FruitFrame, K};
+use crate::error::UnknownName;
 use crate::plant::{OrganClass, Scene};
 use anyhow::{Result, bail};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Layers of the z-buffer that carry occlusion mass (DESIGN.md: Z = 3).
+/// Layers of the z-buffer that carry occlusion mass (Z = 3, docs/design.md#label-definitions).
 pub const MASS_LAYERS: usize = 3;
-/// Potentials and masses below this are set to 0 (DESIGN.md: eps_pot = 0.02).
+/// Potentials and masses below this are set to 0 (eps_pot = 0.02, docs/design.md#label-definitions).
 pub const EPS_POT: f32 = 0.02;
 /// Leaves whose centroid is within this distance of the fruit centroid are candidates, metres.
 pub const CANDIDATE_RADIUS: f32 = 0.2;
@@ -22,10 +23,11 @@ pub const CANDIDATE_RADIUS: f32 = 0.2;
 pub const ROUND_STEP: f64 = 1e-6;
 
 /// Which labeller produced a label set.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LabelVariant {
     /// Voxel z-buffer (the training labels).
+    #[default]
     Zbuf,
     /// Orthographic rays through pixel centres against the meshes.
     OrthoJ0,
@@ -71,16 +73,13 @@ impl fmt::Display for LabelVariant {
 }
 
 impl FromStr for LabelVariant {
-    type Err = anyhow::Error;
+    type Err = UnknownName;
 
-    fn from_str(s: &str) -> Result<Self> {
-        match Self::ALL.iter().find(|v| v.name() == s) {
-            Some(v) => Ok(*v),
-            None => {
-                let names: Vec<&str> = Self::ALL.iter().map(|v| v.name()).collect();
-                bail!("unknown label variant `{s}`; valid variants: {}", names.join(", "))
-            }
-        }
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| UnknownName::new("label variant", s, &Self::ALL.map(Self::name)))
     }
 }
 
@@ -96,7 +95,7 @@ pub struct LabelParams {
 }
 
 impl LabelParams {
-    /// DESIGN.md's settings for voxel size `voxel_size`.
+    /// The settings of docs/design.md#label-definitions for voxel size `voxel_size`.
     pub fn new(voxel_size: f32) -> Self {
         Self { voxel_size, eps_pot: EPS_POT, candidate_radius: CANDIDATE_RADIUS }
     }

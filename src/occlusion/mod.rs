@@ -5,11 +5,11 @@
 //! * [`labels`]: the label data shared by all variants, and [`LabelVariant`].
 //! * [`raycast`]: the ray-cast variants against the organ meshes.
 //! * [`raster`]: the triangle rasteriser with depth peeling that answers their rays by default.
-//! * [`bench`]: throughput of the labellers (`sgdor bench label`).
+//! * [`agreement`]: how two label sets of the same scenes agree.
 //! * [`cover`]: ground cover seen from above (canopy statistics), with the same rasteriser.
 //! * [`view`]: view-plane basis and the seeded 5° jitter.
 
-pub mod bench;
+pub mod agreement;
 pub mod cover;
 pub mod frame;
 pub mod labels;

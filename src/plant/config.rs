@@ -382,7 +382,7 @@ pub struct PlantConfig {
 impl PlantConfig {
     /// The `greenhouse` preset: a section of a commercial, V-trained sweet-pepper crop. Every
     /// range with its source; `choice` marks a value nobody measured for us, picked to look like
-    /// such a crop and to meet the canopy targets of docs/design-canopy.md (tuned on dataset
+    /// such a crop and to meet the canopy targets of docs/design.md ("Canopies") (tuned on dataset
     /// seed 7, reported on another):
     ///
     /// * One double row (2 rows), the rows of the pair `row_spacing` 0.45–0.55 m apart, a path of

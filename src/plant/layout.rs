@@ -6,7 +6,7 @@
 //!
 //! Staggered rows (`stagger`) start their first plant a fraction of the spacing further along.
 //!
-//! Footprint (DESIGN.md, canopy statistics): row `r` is credited with the rectangle
+//! Footprint (docs/design.md, "Canopy statistics"): row `r` is credited with the rectangle
 //! `[x_first − s_r/2, x_last + s_r/2] × [y_r − g_below/2, y_r + g_above/2]`, where `x_first`,
 //! `x_last` are its first and last nominal plant positions (before jitter), `s_r` its plant
 //! spacing (the mean gap; a one-plant row takes the middle of `stem_spacing`), and `g_below`,

@@ -14,9 +14,10 @@ pub mod oracle;
 pub mod silhouette;
 
 use crate::dataset::LoadedScene;
+use crate::error::{Setting, SettingError};
 use crate::graph::Node;
-use crate::occlusion::{K, SceneLabels};
-use anyhow::{Result, bail};
+use crate::occlusion::{FruitLabels, K, SceneLabels};
+use anyhow::{Context, Result};
 
 /// What a ranker sees of one scene.
 pub struct SceneInput<'a> {
@@ -66,8 +67,25 @@ pub struct GraphScores {
 pub trait Ranker: Send + Sync {
     /// The name it was selected by (as given on the command line).
     fn name(&self) -> &str;
-    /// Ranks every candidate of every fruit of a scene along every direction.
-    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking>;
+    /// Ranks every candidate of one fruit (an entry of `input.labels.fruits`) along direction `k`.
+    ///
+    /// A ranker implements this, [`Ranker::rank_scene`], or both. The default answers from
+    /// `rank_scene` (for rankers that share work across a whole scene, such as one forward pass),
+    /// so a ranker that implements neither recurses forever.
+    fn rank_query(&self, input: &SceneInput<'_>, fruit: &FruitLabels, k: usize) -> Result<Ranking> {
+        let i = input
+            .labels
+            .fruits
+            .iter()
+            .position(|f| f.fruit == fruit.fruit)
+            .with_context(|| format!("scene {}: fruit {} is not in the labels", input.index, fruit.fruit))?;
+        Ok(self.rank_scene(input)?.swap_remove(i)[k].clone())
+    }
+    /// Ranks every candidate of every fruit of a scene along every direction; the default asks
+    /// [`Ranker::rank_query`] once per (fruit, direction), see [`rank_each_query`].
+    fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
+        rank_each_query(self, input)
+    }
     /// As [`Ranker::rank_scene`], with graph-level predictions when the ranker makes them
     /// (learned rankers); the default makes none.
     fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
@@ -80,34 +98,51 @@ pub trait Ranker: Send + Sync {
     }
 }
 
+/// Ranks a scene one query at a time: [`Ranker::rank_query`] for every fruit of the labels (in
+/// their order) and every direction 0..K, stopping at the first error.
+pub fn rank_each_query<R: Ranker + ?Sized>(ranker: &R, input: &SceneInput<'_>) -> Result<SceneRanking> {
+    let mut out = Vec::with_capacity(input.labels.fruits.len());
+    for f in &input.labels.fruits {
+        let mut per_k = Vec::with_capacity(K);
+        for k in 0..K {
+            per_k.push(ranker.rank_query(input, f, k)?);
+        }
+        out.push(per_k.try_into().map_err(|_| anyhow::anyhow!("internal: direction count"))?);
+    }
+    Ok(out)
+}
+
 /// Names of the built-in rankers (besides `csv:PATH`).
 pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random", "nearest", "frontal", "silhouette"];
 
 /// Builds a ranker from its name: one of [`RANKER_NAMES`], `random:SEED`, `silhouette:N`
 /// (N points per instance), `csv:PATH`, or `model:PATH` (a trained checkpoint folder; needs the
-/// `learn` feature).
-pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
+/// `learn` feature). Every failure, a file of `csv:` or `model:` that cannot be read included, is
+/// a [`SettingError`] of [`Setting::Rankers`] naming the ranker.
+pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
+    let refused = |problem: String| SettingError::new(Setting::Rankers, format!("{name}: {problem}"));
     if let Some(path) = name.strip_prefix("model:") {
         #[cfg(feature = "learn")]
-        return Ok(Box::new(model_ranker::ModelRanker::load(name, std::path::Path::new(path))?));
+        return model_ranker::ModelRanker::load(name, std::path::Path::new(path))
+            .map(|r| Box::new(r) as Box<dyn Ranker>)
+            .map_err(|e| refused(format!("{e:#}")));
         #[cfg(not(feature = "learn"))]
-        bail!("--ranker {name}: `{path}` needs the network, but this sgdor was built without the `learn` feature");
+        return Err(refused(format!(
+            "`{path}` needs the network, but this sgdor was built without the `learn` feature"
+        )));
     }
     if let Some(path) = name.strip_prefix("csv:") {
-        return Ok(Box::new(csv_ranker::CsvRanker::load(name, std::path::Path::new(path))?));
+        return csv_ranker::CsvRanker::load(name, std::path::Path::new(path))
+            .map(|r| Box::new(r) as Box<dyn Ranker>)
+            .map_err(|e| refused(format!("{e:#}")));
     }
     if let Some(seed) = name.strip_prefix("random:") {
-        let seed: u64 = seed
-            .parse()
-            .map_err(|_| anyhow::anyhow!("--ranker {name}: seed `{seed}` is not a non-negative integer"))?;
+        let seed: u64 = seed.parse().map_err(|_| refused(format!("seed `{seed}` is not a non-negative integer")))?;
         return Ok(Box::new(baseline::RandomRanker { name: name.to_string(), seed }));
     }
     if let Some(n) = name.strip_prefix("silhouette:") {
-        let n: usize = n
-            .parse()
-            .ok()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| anyhow::anyhow!("--ranker {name}: `{n}` is not a positive point count"))?;
+        let n: usize =
+            n.parse().ok().filter(|&n| n > 0).ok_or_else(|| refused(format!("`{n}` is not a positive point count")))?;
         return Ok(Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: Some(n) }));
     }
     Ok(match name {
@@ -119,10 +154,15 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>> {
         "nearest" => Box::new(baseline::NearestRanker),
         "frontal" => Box::new(baseline::FrontalRanker),
         "silhouette" => Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: None }),
-        _ => bail!(
-            "--ranker: unknown ranker `{name}`; valid: {}, random:SEED, silhouette:N, csv:PATH, model:PATH",
-            RANKER_NAMES.join(", ")
-        ),
+        _ => {
+            return Err(SettingError::new(
+                Setting::Rankers,
+                format!(
+                    "unknown ranker `{name}`; valid: {}, random:SEED, silhouette:N, csv:PATH, model:PATH",
+                    RANKER_NAMES.join(", ")
+                ),
+            ));
+        }
     })
 }
 

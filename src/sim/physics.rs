@@ -1,6 +1,8 @@
-//! Scene → physics: a generated row as a Rapier world, settled once and cloned for every trial.
+//! Scene → physics: a generated row as a Rapier world, settled once and cloned for every trial
+//! (the model and the reasons for its constants: docs/design.md#physics-model).
 //!
-//! * **Stems** are fixed bodies with their triangle mesh as collider.
+//! * **Stems** are fixed bodies whose collider is a compound of capsules along the stem axis
+//!   (`stem_shape`).
 //! * **Leaves** are chains of three dynamic segments ([`super::leaf`]): stem → petiole → inner
 //!   blade → outer blade, joined by spherical impulse joints whose force-based motors act as
 //!   angular springs toward the rest pose (constants documented in [`super::leaf`]).
@@ -138,7 +140,7 @@ pub struct World {
     pub narrow: NarrowPhase,
     /// CCD solver.
     pub ccd: CCDSolver,
-    /// Soft bodies (unused).
+    /// Soft bodies: the soft-leaf model's blades ([`super::soft`]); empty for leaf chains.
     pub soft: SoftBodySet,
     /// Integration parameters (dt = [`DT`]).
     pub params: IntegrationParameters,
@@ -146,11 +148,7 @@ pub struct World {
 
 impl World {
     /// An empty world with dt = [`DT`].
-    pub fn new_public() -> Self {
-        Self::new()
-    }
-
-    fn new() -> Self {
+    pub fn empty() -> Self {
         let params = IntegrationParameters {
             dt: DT,
             num_solver_iterations: SOLVER_ITERATIONS,
@@ -366,7 +364,7 @@ impl SimScene {
                 );
             }
         }
-        let mut w = World::new();
+        let mut w = World::empty();
         let n = scene.organs.len();
         let mut parts: Vec<Part> = Vec::new();
         let mut organ_parts = vec![Vec::new(); n];
@@ -690,7 +688,7 @@ mod tests {
     fn a_hanging_segment_sags_by_torque_over_stiffness() {
         // One rigid bar hinged at its end on a fixed body: static sag must be τ/K for the
         // rapier_stiffness() mapping (motor error is sin(θ/2)).
-        let mut w = World::new();
+        let mut w = World::empty();
         let base = w.bodies.insert(RigidBodyBuilder::fixed().build());
         let (m, l) = (0.01f32, 0.1f32);
         let com = Vec3::new(l / 2.0, 0.0, 1.0);

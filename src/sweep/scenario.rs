@@ -2,6 +2,7 @@
 
 use crate::cloud::CloudConfig;
 use crate::dataset::config::toml_error_line;
+use crate::error::{Setting, SettingError};
 use crate::plant::PlantConfig;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
@@ -112,17 +113,23 @@ pub struct TrainSettings {
     pub preset: String,
     /// Table II key: M0, B0, B1, A0–A8.
     pub variant: String,
-    /// Epochs (0: the preset's).
-    pub epochs: usize,
-    /// Training jitter σ, metres (negative: the preset's, 2 mm).
-    pub jitter: f64,
+    /// Epochs (absent: the preset's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub epochs: Option<usize>,
+    /// Training jitter σ, metres (absent: the preset's, 2 mm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jitter: Option<f64>,
 }
 
 impl Default for TrainSettings {
     fn default() -> Self {
-        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: 0, jitter: -1.0 }
+        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: None, jitter: None }
     }
 }
+
+/// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
+/// set, as dotted paths.
+pub const OPTIONAL_SETTINGS: [&str; 3] = ["train.epochs", "train.jitter", "robot"];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -193,6 +200,43 @@ pub fn apply_preset(s: &mut Scenario, text: &str, name: &str) -> Result<()> {
     Ok(())
 }
 
+/// The scenario key of a library setting, where the scenario has one.
+fn key(setting: Setting) -> Option<&'static str> {
+    Some(match setting {
+        Setting::Scenes => "scenes",
+        Setting::ValFraction => "val_fraction",
+        Setting::Rankers => "rankers",
+        Setting::MinUnion => "push.min_union",
+        Setting::QueriesPerScene => "push.queries_per_scene",
+        Setting::PushDistance => "push.distance",
+        Setting::Speed => "push.speed",
+        Setting::Hold => "push.hold",
+        Setting::Backend => "push.backend",
+        Setting::LeafModel => "push.leaf_model",
+        Setting::Resume
+        | Setting::ApproachSpeed
+        | Setting::Standoff
+        | Setting::Clearance
+        | Setting::PhysicsModels
+        | Setting::Shard
+        | Setting::Jobs
+        | Setting::Fruit
+        | Setting::Direction
+        | Setting::ObservationName
+        | Setting::Views
+        | Setting::Camera
+        | Setting::Segmentation => return None,
+    })
+}
+
+/// A library's refusal of a setting, named by its scenario key.
+fn keyed(e: SettingError) -> anyhow::Error {
+    match key(e.setting) {
+        Some(k) => anyhow::anyhow!(e.named(&format!("field `{k}`"))),
+        None => e.into(),
+    }
+}
+
 /// Parses a scenario; `name` (usually the path) appears in errors.
 pub fn parse_scenario(text: &str, name: &str) -> Result<Scenario> {
     let mut s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!(toml_error_line(name, text, &e)))?;
@@ -217,7 +261,7 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
     for c in &cells {
         for r in &c.scenario.rankers {
             if seen.insert(r.clone()) {
-                crate::rank::parse_ranker(r).map_err(|e| anyhow::anyhow!("{name}: field `rankers`: {e}"))?;
+                crate::rank::parse_ranker(r).map_err(|e| anyhow::anyhow!("{name}: {:#}", keyed(e)))?;
             }
         }
     }
@@ -228,12 +272,15 @@ impl TrainSettings {
     /// The network configuration these settings select.
     #[cfg(feature = "learn")]
     pub fn model_config(&self) -> Result<crate::model::ModelConfig> {
-        let mut cfg = crate::model::ModelConfig::preset(&self.preset)?.with_variant(&self.variant)?;
-        if self.epochs > 0 {
-            cfg.train.epochs = self.epochs;
+        let mut cfg = crate::model::ModelConfig::preset(&self.preset)
+            .map_err(|e| anyhow::anyhow!("field `train.preset`: {e}"))?
+            .with_variant(&self.variant)
+            .map_err(|e| anyhow::anyhow!("field `train.variant`: {e}"))?;
+        if let Some(epochs) = self.epochs {
+            cfg.train.epochs = epochs;
         }
-        if self.jitter >= 0.0 {
-            cfg.train.jitter = self.jitter;
+        if let Some(jitter) = self.jitter {
+            cfg.train.jitter = jitter;
         }
         cfg.validate()?;
         Ok(cfg)
@@ -242,12 +289,14 @@ impl TrainSettings {
     /// Without the `learn` feature no model can be trained.
     #[cfg(not(feature = "learn"))]
     pub fn model_config(&self) -> Result<()> {
-        bail!("this build has no `learn` feature (libtorch); rebuild with default features")
+        bail!("field `train.enabled`: this build has no `learn` feature (libtorch); rebuild with default features")
     }
 }
 
 impl Scenario {
-    /// Checks the fields that serde cannot.
+    /// Checks the fields that serde cannot; the rules of the stages a cell runs are theirs
+    /// ([`crate::dataset::GenerateOptions::validate`], [`crate::sim::PushOptions::validate`],
+    /// [`crate::sim::PhysicsModel::check`]), named here by the scenario's keys.
     pub fn validate(&self) -> Result<()> {
         if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
             bail!("field `name`: `{}` must be non-empty letters, digits, '-' or '_'", self.name);
@@ -255,58 +304,91 @@ impl Scenario {
         if self.seeds == 0 {
             bail!("field `seeds`: must be at least 1");
         }
-        if self.scenes == 0 {
-            bail!("field `scenes`: must be at least 1");
-        }
-        if !(self.val_fraction.is_finite() && (0.0..=1.0).contains(&self.val_fraction)) {
-            bail!("field `val_fraction`: {} is outside [0, 1]", self.val_fraction);
-        }
-        if self.rankers.is_empty() {
-            bail!("field `rankers`: name at least one ranker");
-        }
         if self.variants.is_empty() {
             bail!("field `variants`: name at least one label variant");
         }
+        let mut variants = Vec::with_capacity(self.variants.len());
         for v in &self.variants {
-            v.parse::<crate::occlusion::LabelVariant>().map_err(|e| anyhow::anyhow!("field `variants`: {e}"))?;
+            variants.push(
+                v.parse::<crate::occlusion::LabelVariant>().map_err(|e| anyhow::anyhow!("field `variants`: {e}"))?,
+            );
         }
         self.eval
             .split
-            .parse::<crate::rank::eval::SplitChoice>()
+            .parse::<crate::dataset::SplitChoice>()
             .map_err(|e| anyhow::anyhow!("field `eval.split`: {e}"))?;
+        // The generator's and the push benchmark's own rules, their settings named by key here.
+        let mut generate = crate::dataset::GenerateOptions::new(std::path::PathBuf::new(), self.scenes, self.seed);
+        generate.val_fraction = self.val_fraction;
+        generate.validate().map_err(keyed)?;
         let p = &self.push;
-        let params = crate::sim::PushParams {
-            push_distance: p.distance as f32,
-            speed: p.speed as f32,
-            hold: p.hold as f32,
-            ..Default::default()
-        };
-        if !(p.distance.is_finite() && p.distance > 0.0) {
-            bail!("field `push.distance`: {} must be a positive number of metres", p.distance);
-        }
-        if !(p.speed.is_finite() && p.speed > 0.0) {
-            bail!("field `push.speed`: {} must be positive", p.speed);
-        }
-        if !(p.hold.is_finite() && p.hold >= 0.0) {
-            bail!("field `push.hold`: {} must be non-negative", p.hold);
-        }
-        if !(p.min_union.is_finite() && (0.0..=1.0).contains(&p.min_union)) {
-            bail!("field `push.min_union`: {} is outside [0, 1]", p.min_union);
-        }
-        params.validate().map_err(|e| anyhow::anyhow!("field `push`: {e}"))?;
+        p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None).validate().map_err(keyed)?;
         if p.enabled {
-            crate::sim::PhysicsModel { backend: p.backend, leaf_model: p.leaf_model }
-                .check()
-                .map_err(|e| anyhow::anyhow!("field `push.backend`/`push.leaf_model`: {e}"))?;
+            crate::sim::PhysicsModel { backend: p.backend, leaf_model: p.leaf_model }.check().map_err(keyed)?;
         }
-        if !self.train.jitter.is_finite() || self.train.jitter > 0.05 {
-            bail!("field `train.jitter`: {} must be at most 0.05 m (negative = the preset's)", self.train.jitter);
+        if self.train.epochs == Some(0) {
+            bail!("field `train.epochs`: must be at least 1 (leave it out for the preset's)");
+        }
+        if let Some(j) = self.train.jitter
+            && !(j.is_finite() && (0.0..=0.05).contains(&j))
+        {
+            bail!("field `train.jitter`: {j} must lie in [0, 0.05] m (leave it out for the preset's)");
         }
         if self.train.enabled {
-            self.train.model_config().map_err(|e| anyhow::anyhow!("field `train`: {e}"))?;
+            self.train.model_config()?;
         }
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = "name = \"t\"\nseed = 1\nrankers = [\"random\"]\n";
+
+    #[test]
+    fn train_epochs_and_jitter_default_to_the_presets() {
+        let s = parse_scenario(BASE, "t.toml").unwrap();
+        assert_eq!((s.train.epochs, s.train.jitter), (None, None));
+        let ident = toml::to_string(&s).unwrap();
+        let train = ident.split("[train]").nth(1).unwrap().split("\n[").next().unwrap();
+        assert_eq!(train.trim(), "enabled = false\npreset = \"cpu\"\nvariant = \"M0\"", "{ident}");
+        let s = parse_scenario(&format!("{BASE}[train]\nepochs = 3\njitter = 0.004\n"), "t.toml").unwrap();
+        assert_eq!((s.train.epochs, s.train.jitter), (Some(3), Some(0.004)));
+        assert_eq!(parse_scenario(&toml::to_string(&s).unwrap(), "again.toml").unwrap(), s, "identity text re-parses");
+        for (extra, needle) in
+            [("epochs = 0\n", "train.epochs"), ("jitter = -1.0\n", "train.jitter"), ("jitter = 0.2\n", "train.jitter")]
+        {
+            let e = parse_scenario(&format!("{BASE}[train]\n{extra}"), "t.toml").unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("t.toml"), "{extra}: {e}");
+        }
+    }
+
+    #[test]
+    fn an_axis_may_set_a_setting_the_scenario_leaves_out() {
+        let s = parse_scenario(&format!("{BASE}[sweep]\n\"train.epochs\" = [2, 5]\n"), "t.toml").unwrap();
+        let cells = crate::sweep::expand_cells(&s).unwrap();
+        assert_eq!(cells.iter().map(|c| c.scenario.train.epochs).collect::<Vec<_>>(), vec![Some(2), Some(5)]);
+        let s = parse_scenario(&format!("{BASE}[sweep]\n\"train.epochs\" = [0]\n"), "t.toml").unwrap();
+        assert!(crate::sweep::expand_cells(&s).unwrap_err().to_string().contains("train.epochs"));
+    }
+
+    #[test]
+    fn every_shipped_scenario_parses_and_expands() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "toml") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                let s = parse_scenario(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+                crate::sweep::expand_cells(&s).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                n += 1;
+            }
+        }
+        assert!(n >= 6, "{n} scenarios");
     }
 }

@@ -1,23 +1,24 @@
-//! Throughput benchmark of the labellers (exposed by the CLI as `sgdor bench label`).
+//! `sgdor bench label`: throughput of the labellers.
 //!
 //! Two measurements, both on **one thread** (a private one-thread rayon pool) so the numbers
 //! compare with per-core budgets:
 //! * z-buffer: generated scenes (default plant config), labelled after generation and cloud
 //!   sampling, reported as ms per scene, fruit-directions per second and the ratio to the
-//!   generation time of the same scenes (DESIGN budget: labelling adds at most 50 %).
-//! * ray caster: the case, 1 M orthographic rays against 100 leaf blades of 1,024
+//!   generation time of the same scenes (budget: labelling adds at most 50 %).
+//! * ray caster: the reference case, 1 M orthographic rays against 100 leaf blades of 1,024
 //!   triangles each, (a) nearest hit in one parry BVH over all 102,400 triangles and (b) the
 //!   labeller's query, a first hit per blade whose bounding sphere the ray meets (per-blade BVHs),
-//!   and (c) the same per-blade first hits from the rasteriser ([`super::raster`]), counting a
+//!   and (c) the same per-blade first hits from the rasteriser ([`crate::occlusion::raster`]), counting a
 //!   "ray" as one pixel-centre answer (every pixel of the grid gets its depth-peeled hit list).
 //! * ray-cast labels: `ortho_j0` and `persp_j0` on the same generated scenes with each engine
 //!   (rasteriser, parry), as fruit-directions per second (mesh preparation timed apart).
 
-use super::labels::{LabelParams, LabelVariant};
-use super::raster::{Cull, Grid, Peeler, Proj, RasterMesh};
-use super::raycast::{Engine, MeshScene, label_raycast_meshes_with};
-use super::zbuffer::{VoxelScene, label_zbuffer_voxels};
 use crate::cloud::{CloudConfig, sample_scene};
+use crate::occlusion::K;
+use crate::occlusion::labels::{LabelParams, LabelVariant};
+use crate::occlusion::raster::{Cull, Grid, Peeler, Proj, RasterMesh};
+use crate::occlusion::raycast::{Engine, MeshScene, label_raycast_meshes_with};
+use crate::occlusion::zbuffer::{VoxelScene, label_zbuffer_voxels};
 use crate::plant::mesh::grid_surface;
 use crate::plant::{OrganClass, PlantConfig, generate_scene};
 use anyhow::{Context, Result};
@@ -288,7 +289,7 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
         (n, peel.deferred, peel.answers)
     });
     anyhow::ensure!(hits == hits3, "rasteriser and parry disagree: {hits3} vs {hits} hits");
-    let fd = (fruits * super::K) as f64;
+    let fd = (fruits * K) as f64;
     Ok(BenchReport {
         scenes: opts.scenes,
         fruits_per_scene: fruits as f64 / n,
@@ -298,7 +299,7 @@ fn run_inner(opts: &BenchOptions) -> Result<BenchReport> {
         zbuf_ms_per_scene: 1e3 * t_lab / n,
         zbuf_prepare_ms_per_scene: 1e3 * t_prep / n,
         zbuf_over_generate: t_lab / t_gen.max(1e-12),
-        zbuf_fruit_directions_per_s: (fruits * super::K) as f64 / t_lab.max(1e-12),
+        zbuf_fruit_directions_per_s: (fruits * K) as f64 / t_lab.max(1e-12),
         rays,
         triangles,
         ray_hits: hits,
