@@ -57,6 +57,9 @@ pub enum BenchCommand {
         /// Skip the z-buffer labels (time generation alone).
         #[arg(long)]
         no_labels: bool,
+        /// Generator preset: default or greenhouse.
+        #[arg(long, default_value = "default", value_parser = super::dataset::generator_preset())]
+        preset: String,
     },
     /// Labelling: z-buffer fruit-directions/s and ray-cast rays/s (one thread).
     Label {
@@ -110,8 +113,9 @@ impl BenchCommand {
                 let cfg = sgdor::model::ModelConfig::preset(&preset)?;
                 println!("{}", bench::train::bench_train(&dir, &cfg, steps)?);
             }
-            BenchCommand::Generate { scenes, seed, no_labels } => {
-                println!("{}", bench::bench_generate(scenes, seed, !no_labels)?.summary());
+            BenchCommand::Generate { scenes, seed, no_labels, preset } => {
+                let config = super::dataset::parse_preset(&preset)?.config();
+                println!("{}", bench::bench_generate(scenes, seed, !no_labels, config)?.summary());
             }
             BenchCommand::Label { scenes, rays, blades } => {
                 println!("{}", bench::label::run(&bench::label::BenchOptions { scenes, rays, blades })?);

@@ -2,11 +2,22 @@
 
 use super::label_variant;
 use anyhow::Result;
+use clap::builder::PossibleValuesParser;
 use clap::{Args, ValueEnum};
-use sgdor::dataset::{self, GenerateOptions, GeneratorConfig};
+use sgdor::dataset::{self, GenerateOptions, Preset};
 use sgdor::occlusion::LabelVariant;
 use sgdor::report::picture::{View, render_occlusion_view, render_scene};
 use std::path::PathBuf;
+
+/// `--preset NAME`: the generator presets' names, so clap lists them in its usage error.
+pub(super) fn generator_preset() -> PossibleValuesParser {
+    PossibleValuesParser::new(Preset::ALL.map(Preset::name))
+}
+
+/// A `--preset` value clap has already checked against [`generator_preset`].
+pub(super) fn parse_preset(name: &str) -> Result<Preset> {
+    name.parse()
+}
 
 /// `sgdor generate --scenes N --out DIR`.
 #[derive(Args)]
@@ -20,9 +31,12 @@ pub struct GenerateArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Generator config (TOML; missing keys take defaults, unknown keys are errors).
+    /// Generator config (TOML; missing keys take the preset's values, unknown keys are errors).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Starting configuration: default or greenhouse (`--config` overrides it key by key).
+    #[arg(long, default_value = "default", value_parser = generator_preset())]
+    preset: String,
     /// Fraction of scenes in the validation split.
     #[arg(long, default_value_t = 0.2)]
     val_fraction: f64,
@@ -40,10 +54,7 @@ pub struct GenerateArgs {
 impl GenerateArgs {
     /// The library options these flags select (`--config` read and checked).
     fn options(&self) -> Result<GenerateOptions> {
-        let config = match &self.config {
-            Some(path) => dataset::load_config_file(path)?,
-            None => GeneratorConfig::default(),
-        };
+        let config = dataset::preset::resolve_config(parse_preset(&self.preset)?, self.config.as_deref())?;
         Ok(GenerateOptions {
             out: self.out.clone(),
             scenes: self.scenes,
@@ -164,9 +175,13 @@ pub struct SummaryArgs {
 }
 
 impl SummaryArgs {
-    /// Prints the summary (and the graph recall).
+    /// Prints the summary, the canopy statistics' mean row (from DIR/canopy.csv; computed and
+    /// written there when missing) and the graph recall.
     pub fn run(self) -> Result<()> {
         print!("{}", dataset::summary::summarize(&self.dir)?.table());
+        if let Some(mean) = dataset::canopy::dataset_canopy_rows(&self.dir)?.last() {
+            print!("{}", dataset::canopy::canopy_table(mean));
+        }
         if self.graph {
             let r = dataset::summary::graph_recall(&self.dir)?;
             println!(
@@ -178,8 +193,18 @@ impl SummaryArgs {
     }
 }
 
-/// `sgdor default-config`.
-pub fn default_config() -> Result<()> {
-    print!("{}", toml::to_string(&GeneratorConfig::default())?);
-    Ok(())
+/// `sgdor default-config [--preset NAME]`.
+#[derive(Args)]
+pub struct DefaultConfigArgs {
+    /// default or greenhouse.
+    #[arg(long, default_value = "default", value_parser = generator_preset())]
+    preset: String,
+}
+
+impl DefaultConfigArgs {
+    /// Prints the preset's generator config as TOML.
+    pub fn run(self) -> Result<()> {
+        print!("{}", toml::to_string(&parse_preset(&self.preset)?.config())?);
+        Ok(())
+    }
 }
