@@ -9,6 +9,7 @@ pub mod cloud;
 pub mod dataset;
 pub mod error;
 pub mod graph;
+pub mod limits;
 pub mod metrics;
 #[cfg(feature = "learn")]
 pub mod model;

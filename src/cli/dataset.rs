@@ -49,6 +49,9 @@ pub struct GenerateArgs {
     /// Skip the voxel z-buffer occlusion labels.
     #[arg(long)]
     no_labels: bool,
+    /// Run even when the estimated work exceeds the budget (docs/design.md#sane-ranges).
+    #[arg(long)]
+    allow_large: bool,
 }
 
 impl GenerateArgs {
@@ -71,6 +74,10 @@ impl GenerateArgs {
     /// Generates (or completes) the dataset.
     pub fn run(self) -> Result<()> {
         let opts = self.options()?;
+        opts.validate()?;
+        let work = sgdor::limits::dataset_work(opts.scenes, &opts.config.plant, &opts.config.cloud);
+        sgdor::limits::check_budget(&format!("generating {} scenes", opts.scenes), work, self.allow_large)
+            .map_err(anyhow::Error::msg)?;
         let t = std::time::Instant::now();
         let r = dataset::generate_dataset(&opts)?;
         eprintln!(

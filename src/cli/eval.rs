@@ -34,6 +34,11 @@ pub struct EvalArgs {
 impl EvalArgs {
     /// Evaluates, writes the CSVs and prints the table.
     pub fn run(self) -> Result<()> {
+        if let Some(pq) = &self.per_query
+            && same_file(pq, &self.out)
+        {
+            anyhow::bail!("--per-query {}: the same file as --out (one would overwrite the other)", pq.display());
+        }
         let opts = EvalOptions {
             dir: self.dir,
             rankers: self.rankers,
@@ -46,4 +51,13 @@ impl EvalArgs {
         eprintln!("wrote {}", self.out.display());
         Ok(())
     }
+}
+
+/// Whether two paths name one file: equal as given, or once their folders are resolved.
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    let resolve = |p: &std::path::Path| {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+        dir.canonicalize().ok().map(|d| d.join(p.file_name().unwrap_or_default()))
+    };
+    a == b || resolve(a).is_some_and(|x| resolve(b) == Some(x))
 }

@@ -23,6 +23,9 @@ pub struct SweepArgs {
     /// Output folder (default results/NAME).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Run even when the estimated work exceeds the budget (docs/design.md#sane-ranges).
+    #[arg(long)]
+    allow_large: bool,
 }
 
 /// Parses `I/N` (the range is the library's to check).
@@ -42,6 +45,7 @@ impl SweepArgs {
             jobs: self.jobs,
             shard: self.shard,
             progress: true,
+            allow_large: self.allow_large,
         })?;
         eprintln!(
             "sweep: {} cells run, {} already finished, {} in total, {:.1} s",

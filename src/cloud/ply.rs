@@ -16,8 +16,41 @@ use ply_rs_bw::ply::{
     ScalarType,
 };
 use ply_rs_bw::writer::Writer;
-use std::io::{BufReader, Cursor};
+use std::io::{BufRead, BufReader, Cursor};
 use std::path::Path;
+
+/// Largest coordinate magnitude a reader accepts, metres: far beyond any canopy, small enough
+/// that squared distances and products of coordinates stay finite and exact enough in `f32`.
+pub const MAX_COORDINATE: f32 = 1000.0;
+
+/// Refuses bytes after the last element the header declares (a header count smaller than its
+/// payload would otherwise be read short without a word). ASCII files may end in whitespace.
+fn check_no_trailing_payload<R: BufRead>(reader: &mut Reader<R>, header: &Header, name: &str) -> Result<()> {
+    let rest = reader.get_mut().fill_buf().map_err(|e| anyhow::anyhow!("{name}: cannot read: {e}"))?;
+    let extra = match header.encoding {
+        Encoding::Ascii => rest.iter().any(|b| !b.is_ascii_whitespace()),
+        _ => !rest.is_empty(),
+    };
+    if extra {
+        let counts: Vec<String> = header.elements.iter().map(|(n, d)| format!("{} {n}", d.count)).collect();
+        bail!(
+            "{name}: data after the {} the header declares (header count smaller than the payload?)",
+            counts.join(" and ")
+        );
+    }
+    Ok(())
+}
+
+/// Refuses a coordinate that is not finite or lies beyond [`MAX_COORDINATE`].
+fn check_coordinates(xyz: &[f32; 3], what: &str, name: &str) -> Result<()> {
+    if let Some(c) = xyz.iter().find(|c| !c.is_finite()) {
+        bail!("{name}: {what}: coordinate {c} is not finite");
+    }
+    if let Some(c) = xyz.iter().find(|c| c.abs() > MAX_COORDINATE) {
+        bail!("{name}: {what}: coordinate {c} is beyond the allowed ±{MAX_COORDINATE} m");
+    }
+    Ok(())
+}
 
 fn scalar(name: &str, t: ScalarType) -> PropertyDef {
     PropertyDef::new(name.to_string(), PropertyType::Scalar(t))
@@ -164,14 +197,15 @@ pub fn cloud_from_ply_bytes(bytes: &[u8], name: &str) -> Result<LoadedCloud> {
     let rows = parser
         .read_payload_for_element(&mut reader, def, &header)
         .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {e}"))?;
+    if header.elements.len() == 1 {
+        check_no_trailing_payload(&mut reader, &header, name)?;
+    }
     let mut cloud = PointCloud::default();
     for (i, r) in rows.into_iter().enumerate() {
         if let Some(why) = r.bad {
             bail!("{name}: vertex {i}: {why}");
         }
-        if r.xyz.iter().any(|c| !c.is_finite()) {
-            bail!("{name}: vertex {i}: coordinate is not finite");
-        }
+        check_coordinates(&r.xyz, &format!("vertex {i}"), name)?;
         cloud.points.push(r.xyz);
         cloud.instance.push(r.instance.unwrap_or(0));
         cloud.class.push(r.class.unwrap_or(0));
@@ -240,7 +274,10 @@ impl PropertyAccess for MeshFace {
     fn set_property(&mut self, key: &str, p: Property) -> PropertyAccessResult {
         match (key, p) {
             ("vertex_indices", Property::ListUInt(v)) => self.indices = v,
-            ("vertex_indices", Property::ListInt(v)) => self.indices = v.into_iter().map(|i| i.max(0) as u32).collect(),
+            ("vertex_indices", Property::ListInt(v)) => {
+                // A negative index becomes one past any vertex, so the index check refuses it.
+                self.indices = v.into_iter().map(|i| u32::try_from(i).unwrap_or(u32::MAX)).collect()
+            }
             ("instance", p) => self.instance = as_u32(&p).unwrap_or(u32::MAX),
             ("part", p) => self.part = as_u32(&p).unwrap_or(0) as u8,
             _ => return PropertyAccessResult::Ignored,
@@ -324,9 +361,10 @@ pub fn meshes_from_ply_bytes(bytes: &[u8], name: &str) -> Result<SceneMeshes> {
     if !saw_faces {
         bail!("{name}: PLY has no `face` element");
     }
+    check_no_trailing_payload(&mut reader, &header, name)?;
     let n = out.vertices.len() as u32;
-    if out.vertices.iter().any(|v| v.iter().any(|c| !c.is_finite())) {
-        bail!("{name}: a vertex coordinate is not finite");
+    for (i, v) in out.vertices.iter().enumerate() {
+        check_coordinates(v, &format!("vertex {i}"), name)?;
     }
     if let Some(i) = out.faces.iter().position(|f| f.iter().any(|&k| k >= n)) {
         bail!("{name}: face {i} indexes a vertex beyond the {n} stored");

@@ -58,8 +58,11 @@ impl GenerateOptions {
     /// Checks the settings other than the generator config (which checks itself:
     /// [`GeneratorConfig::validate`]).
     pub fn validate(&self) -> Result<(), SettingError> {
-        if self.scenes == 0 {
-            return Err(SettingError::new(Setting::Scenes, "must be at least 1"));
+        if !(1..=crate::limits::MAX_SCENES).contains(&self.scenes) {
+            return Err(SettingError::new(
+                Setting::Scenes,
+                format!("{} is outside [1, {}]", self.scenes, crate::limits::MAX_SCENES),
+            ));
         }
         if !(self.val_fraction.is_finite() && (0.0..=1.0).contains(&self.val_fraction)) {
             return Err(SettingError::new(Setting::ValFraction, format!("{} is outside [0, 1]", self.val_fraction)));

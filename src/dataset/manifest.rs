@@ -121,7 +121,9 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let path = dir.join("manifest.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("{}: cannot read (not a dataset folder?)", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    m.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(m)
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@ pub mod observation;
 pub mod preset;
 pub mod scene_file;
 pub mod summary;
+pub mod validate;
 
 pub use config::{GeneratorConfig, load_config_file};
 pub use generate::{GenerateOptions, GenerateReport, generate_dataset};

@@ -138,6 +138,146 @@ impl SceneFile {
     }
 }
 
+/// Refuses a point that is not finite or lies beyond [`ply::MAX_COORDINATE`].
+fn check_point(p: &[f32; 3], field: &str) -> Result<(), String> {
+    match p.iter().find(|c| !(c.is_finite() && c.abs() <= ply::MAX_COORDINATE)) {
+        Some(c) => Err(format!("field `{field}`: {c} is not a finite coordinate within ±{} m", ply::MAX_COORDINATE)),
+        None => Ok(()),
+    }
+}
+
+impl SceneFile {
+    /// Checks what the rest of sgdor relies on: organ ids equal to their index, class ids
+    /// matching the class, finite coordinates within ±[`ply::MAX_COORDINATE`], bounds that are
+    /// ordered, parents that exist and form no cycle (stems have none, every other organ one),
+    /// attachments exactly those the parents imply, point counts that add up, a voxel size in
+    /// the generator's range, and labels (when present) that pass [`SceneLabels::validate`]
+    /// and name fruits and candidate leaves of this scene. The error names the field, as
+    /// `organs[3].parent`.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.organs.len();
+        if n > crate::limits::MAX_INSTANCES {
+            return Err(format!(
+                "field `organs`: {n} organs, beyond the {} a scene may have",
+                crate::limits::MAX_INSTANCES
+            ));
+        }
+        let cloud = crate::cloud::CloudConfig { voxel_size: self.voxel_size, ..Default::default() };
+        cloud.validate().map_err(|e| e.replace("cloud.voxel_size", "voxel_size"))?;
+        for (k, o) in self.organs.iter().enumerate() {
+            let at = |f: &str| format!("organs[{k}].{f}");
+            if o.id as usize != k {
+                return Err(format!("field `{}`: expected {k}, found {}", at("id"), o.id));
+            }
+            if o.class_id != o.class.id() {
+                return Err(format!("field `{}`: {} does not match class {:?}", at("class_id"), o.class_id, o.class));
+            }
+            for (f, p) in [("socket", &o.socket), ("centroid", &o.centroid), ("bbox_min", &o.bbox_min)] {
+                check_point(p, &at(f))?;
+            }
+            check_point(&o.bbox_max, &at("bbox_max"))?;
+            check_point(&o.extent, &at("extent"))?;
+            if (0..3).any(|i| o.bbox_min[i] > o.bbox_max[i] || o.extent[i] < 0.0) {
+                return Err(format!(
+                    "field `{}`: bounds are not ordered (bbox_min > bbox_max or extent < 0)",
+                    at("bbox_max")
+                ));
+            }
+            for (i, p) in o.skeleton.iter().enumerate() {
+                check_point(p, &at(&format!("skeleton[{i}]")))?;
+            }
+            match (o.class, o.parent) {
+                (OrganClass::Stem, Some(p)) => {
+                    return Err(format!("field `{}`: a stem has no parent, found {p}", at("parent")));
+                }
+                (OrganClass::Stem, None) => {}
+                (_, None) => return Err(format!("field `{}`: a {:?} needs a parent organ", at("parent"), o.class)),
+                (_, Some(p)) if p as usize >= n => {
+                    return Err(format!("field `{}`: unknown organ {p} (the scene has {n})", at("parent")));
+                }
+                (_, Some(p)) if p as usize == k => {
+                    return Err(format!("field `{}`: organ {k} is its own parent", at("parent")));
+                }
+                _ => {}
+            }
+        }
+        for (k, o) in self.organs.iter().enumerate() {
+            let mut cur = o.parent;
+            let mut steps = 0;
+            while let Some(p) = cur {
+                steps += 1;
+                if steps > n {
+                    return Err(format!("field `organs[{k}].parent`: the parents of organ {k} form a cycle"));
+                }
+                cur = self.organs[p as usize].parent;
+            }
+        }
+        for (i, a) in self.attachments.iter().enumerate() {
+            if a.parent as usize >= n || a.child as usize >= n {
+                return Err(format!(
+                    "field `attachments[{i}]`: {} → {} names an unknown organ (the scene has {n})",
+                    a.parent, a.child
+                ));
+            }
+        }
+        let implied: Vec<Attachment> = self
+            .organs
+            .iter()
+            .filter_map(|o| {
+                let parent = o.parent?;
+                let kind = match o.class {
+                    OrganClass::Leaf => crate::plant::scene::AttachmentKind::StemLeaf,
+                    OrganClass::Peduncle => crate::plant::scene::AttachmentKind::StemPeduncle,
+                    OrganClass::Fruit => crate::plant::scene::AttachmentKind::PeduncleFruit,
+                    OrganClass::Stem => return None,
+                };
+                Some(Attachment { parent, child: o.id, kind })
+            })
+            .collect();
+        if let Some(i) =
+            (0..self.attachments.len().max(implied.len())).find(|&i| self.attachments.get(i) != implied.get(i))
+        {
+            return Err(format!(
+                "field `attachments[{i}]`: does not match the organs' parents (expected {}, found {})",
+                implied.get(i).map_or("none".to_string(), |a| format!("{} → {}", a.parent, a.child)),
+                self.attachments.get(i).map_or("none".to_string(), |a| format!("{} → {}", a.parent, a.child)),
+            ));
+        }
+        let points: u64 = self.organs.iter().map(|o| o.points as u64).sum();
+        if points != self.stats.points as u64 {
+            return Err(format!(
+                "field `stats.points`: {} but the organs' points add up to {points}",
+                self.stats.points
+            ));
+        }
+        if let Some(l) = &self.labels {
+            self.check_labels(l).map_err(|e| e.replacen("field `", "field `labels.", 1))?;
+        }
+        Ok(())
+    }
+
+    /// Checks a label set against this scene: [`SceneLabels::validate`], fruit ids that are
+    /// fruits and candidate ids that are leaves of this scene.
+    pub fn check_labels(&self, labels: &SceneLabels) -> Result<(), String> {
+        labels.validate()?;
+        let class = |id: u32| self.organs.get(id as usize).map(|o| o.class);
+        for (i, f) in labels.fruits.iter().enumerate() {
+            if class(f.fruit) != Some(OrganClass::Fruit) {
+                return Err(format!("field `fruits[{i}].fruit`: organ {} is not a fruit of this scene", f.fruit));
+            }
+            for (j, c) in f.candidates.iter().enumerate() {
+                if class(c.leaf) != Some(OrganClass::Leaf) {
+                    return Err(format!(
+                        "field `fruits[{i}].candidates[{j}].leaf`: organ {} is not a leaf of this scene",
+                        c.leaf
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// All organ meshes of a scene concatenated in id order, as written to `meshes.ply`.
 pub fn scene_meshes(scene: &Scene) -> SceneMeshes {
     let mut m = SceneMeshes::default();
@@ -168,10 +308,17 @@ pub struct LoadedScene {
 pub fn read_scene_file(dir: &Path) -> Result<SceneFile> {
     let path = dir.join("scene.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let file: SceneFile = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    scene_file_from_str(&text, &path.display().to_string())
+}
+
+/// Parses and checks ([`SceneFile::validate`]) the text of a `scene.json`; `name` (usually the
+/// path) starts every error.
+pub fn scene_file_from_str(text: &str, name: &str) -> Result<SceneFile> {
+    let file: SceneFile = serde_json::from_str(text).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     if file.format != SCENE_FORMAT {
-        bail!("{}: field `format`: expected \"{SCENE_FORMAT}\", found \"{}\"", path.display(), file.format);
+        bail!("{name}: field `format`: expected \"{SCENE_FORMAT}\", found \"{}\"", file.format);
     }
+    file.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     Ok(file)
 }
 
@@ -197,14 +344,33 @@ pub fn load_scene(dir: &Path) -> Result<LoadedScene> {
             cloud.instance[i]
         );
     }
+    if cloud.len() != file.stats.points as usize {
+        bail!("{}: {} points, but scene.json says {}", cloud_path.display(), cloud.len(), file.stats.points);
+    }
+    if meshes.faces.len() != file.stats.triangles as usize {
+        bail!("{}: {} faces, but scene.json says {}", mesh_path.display(), meshes.faces.len(), file.stats.triangles);
+    }
+    let mut counts = vec![0u32; n];
+    for &i in &cloud.instance {
+        counts[i as usize] += 1;
+    }
+    if let Some(k) = (0..n).find(|&k| counts[k] != file.organs[k].points) {
+        bail!(
+            "{}: organ {k} has {} points, but scene.json says {}",
+            cloud_path.display(),
+            counts[k],
+            file.organs[k].points
+        );
+    }
     let mut organs = Vec::with_capacity(n);
     for (k, rec) in file.organs.iter().enumerate() {
-        if rec.id as usize != k {
-            bail!("{}: field `organs[{k}].id`: expected {k}, found {}", dir.join("scene.json").display(), rec.id);
-        }
         let faces = &per_organ[k];
+        if faces.is_empty() {
+            // An organ without faces would silently occlude nothing and be labelled all zeros.
+            bail!("{}: organ {k} has no faces", mesh_path.display());
+        }
         let mut mesh = OrganMesh::default();
-        if !faces.is_empty() {
+        {
             let lo = faces.iter().flat_map(|&f| meshes.faces[f]).min().unwrap_or(0);
             let hi = faces.iter().flat_map(|&f| meshes.faces[f]).max().unwrap_or(0);
             mesh.vertices = meshes.vertices[lo as usize..=hi as usize].iter().map(|v| Vec3::from_array(*v)).collect();
@@ -249,5 +415,6 @@ pub fn read_labels(dir: &Path, file: &SceneFile, variant: LabelVariant) -> Resul
     if labels.variant != variant {
         bail!("{}: field `variant`: expected {variant}, found {}", path.display(), labels.variant);
     }
+    file.check_labels(&labels).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(labels)
 }

@@ -439,9 +439,50 @@ impl ModelConfig {
             bail!("field `train.batch`/`train.epochs`: must be positive");
         }
         self.graph.validate().map_err(|e| anyhow::anyhow!(e))?;
+        self.check_sizes()
+    }
+
+    /// Refuses sizes no CPU or GPU could hold (a `config.json` edited to a width of 10⁹ would
+    /// abort on allocation) and loss weights or rates that are not finite.
+    fn check_sizes(&self) -> Result<()> {
+        let e = &self.encoder;
+        let o = &self.occlusion;
+        let widths = e.levels.iter().flat_map(|l| l.mlps.iter().flatten()).chain(&e.global_mlp).chain([
+            &o.width,
+            &o.ffn,
+            &o.attn_dim,
+            &o.dir_embed,
+            &self.gnn_hidden,
+            &self.head_hidden,
+            &self.local_hidden,
+        ]);
+        if let Some(w) = widths.copied().find(|&w| w > MAX_WIDTH) {
+            bail!("field `encoder`/`occlusion`/`*_hidden`: layer width {w} is beyond the allowed {MAX_WIDTH}");
+        }
+        let samples = e.levels.iter().flat_map(|l| &l.nsample);
+        if e.points > MAX_POINTS || samples.copied().any(|n| n > MAX_POINTS) {
+            bail!("field `encoder.points`/`nsample`: counts beyond {MAX_POINTS} points are not allowed");
+        }
+        if o.layers > MAX_LAYERS || o.heads > MAX_LAYERS || self.gnn_layers > MAX_LAYERS {
+            bail!("field `occlusion.layers`/`occlusion.heads`/`gnn_layers`: at most {MAX_LAYERS}");
+        }
+        if self.train.batch > 4096 || self.train.epochs > 100_000 {
+            bail!("field `train.batch`/`train.epochs`: at most 4096 / 100000");
+        }
+        let t = &self.train;
+        if [t.lr, t.weight_decay, t.adam_eps, t.jitter, t.grad_clip, o.temperature].iter().any(|v| !v.is_finite()) {
+            bail!("field `train`/`occlusion.temperature`: rates, jitter and temperature must be finite");
+        }
         Ok(())
     }
 }
+
+/// Widest layer a config may ask for (the paper's widest is 1024).
+const MAX_WIDTH: usize = 8192;
+/// Most points per instance or neighbourhood a config may ask for.
+const MAX_POINTS: usize = 65_536;
+/// Most layers or attention heads of one kind.
+const MAX_LAYERS: usize = 64;
 
 #[cfg(test)]
 mod tests {

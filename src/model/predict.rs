@@ -117,6 +117,15 @@ pub fn read_input(input: &Path) -> Result<SceneSource> {
     if loaded.cloud.is_empty() {
         bail!("{}: the cloud has no points", ply.display());
     }
+    let instances: std::collections::BTreeSet<u32> = loaded.cloud.instance.iter().copied().collect();
+    if instances.len() > crate::limits::MAX_INSTANCES {
+        bail!(
+            "{}: {} instances, beyond the {} a scene graph may have",
+            ply.display(),
+            instances.len(),
+            crate::limits::MAX_INSTANCES
+        );
+    }
     // The network reads only coordinates; a class column is not needed.
     source_from_cloud(0, &loaded.cloud, false)
 }

@@ -165,7 +165,89 @@ pub struct SceneLabels {
     pub fruits: Vec<FruitLabels>,
 }
 
+/// Slack on derived relations between stored fractions (they are rounded to [`ROUND_STEP`]).
+const FRACTION_SLACK: f32 = 1e-5;
+
+/// Refuses a fraction that is not a finite number in [0, 1].
+fn check_fractions(values: &[f32], field: &str) -> Result<(), String> {
+    match values.iter().enumerate().find(|(_, v)| !(v.is_finite() && (0.0..=1.0).contains(*v))) {
+        Some((k, v)) => Err(format!("field `{field}[{k}]`: {v} is not a fraction in [0, 1]")),
+        None => Ok(()),
+    }
+}
+
+impl FruitFrame {
+    /// Checks that the origin is finite and the axes orthonormal and right-handed (to 1e-3).
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some(c) = self.origin.iter().find(|c| !(c.is_finite() && c.abs() <= crate::cloud::ply::MAX_COORDINATE)) {
+            return Err(format!("field `frame.origin`: {c} is not a finite coordinate within ±1000 m"));
+        }
+        let [x, y, z] = [self.x, self.y, self.z].map(parry3d::math::Vec3::from_array);
+        for (name, a) in [("x", x), ("y", y), ("z", z)] {
+            if !(a.is_finite() && (a.length() - 1.0).abs() <= 1e-3) {
+                return Err(format!("field `frame.{name}`: {:?} is not a unit vector", a.to_array()));
+            }
+        }
+        if x.dot(y).abs() > 1e-3 || x.dot(z).abs() > 1e-3 || y.dot(z).abs() > 1e-3 {
+            return Err("field `frame`: axes x, y, z are not orthogonal".into());
+        }
+        if (x.cross(y) - z).length() > 1e-3 {
+            return Err("field `frame`: axes are not right-handed (z != x × y)".into());
+        }
+        Ok(())
+    }
+}
+
 impl SceneLabels {
+    /// Checks what a label file read from disk must satisfy, whatever its scene: settings in
+    /// range, fractions in [0, 1] (and `union` ≤ `union_all`), orthonormal frames, fruit and
+    /// candidate ids ascending without repeats, dominant leaves among the candidates. The error
+    /// names the field, as `fruits[i].union[k]`. Whether the ids are organs of the right class
+    /// is the scene's check (`dataset::SceneFile::validate`).
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.voxel_size.is_finite() && self.voxel_size > 0.0) {
+            return Err(format!("field `voxel_size`: {} must be positive", self.voxel_size));
+        }
+        if !(self.eps_pot.is_finite() && (0.0..1.0).contains(&self.eps_pot)) {
+            return Err(format!("field `eps_pot`: {} is outside [0, 1)", self.eps_pot));
+        }
+        for (i, f) in self.fruits.iter().enumerate() {
+            let at = |e: String| e.replacen("field `", &format!("field `fruits[{i}]."), 1);
+            if i > 0 && self.fruits[i - 1].fruit >= f.fruit {
+                return Err(format!("field `fruits[{i}].fruit`: {} repeats or is out of ascending order", f.fruit));
+            }
+            f.frame.validate().map_err(at)?;
+            check_fractions(&f.union, "union").map_err(at)?;
+            check_fractions(&f.union_all, "union_all").map_err(at)?;
+            if let Some(k) = (0..K).find(|&k| f.union[k] > f.union_all[k] + FRACTION_SLACK) {
+                return Err(format!(
+                    "field `fruits[{i}].union[{k}]`: {} exceeds union_all {} (leaves are among all occluders)",
+                    f.union[k], f.union_all[k]
+                ));
+            }
+            for (j, c) in f.candidates.iter().enumerate() {
+                if j > 0 && f.candidates[j - 1].leaf >= c.leaf {
+                    return Err(format!(
+                        "field `fruits[{i}].candidates[{j}].leaf`: {} repeats or is out of ascending order",
+                        c.leaf
+                    ));
+                }
+                let at = |e: String| e.replacen("field `", &format!("field `fruits[{i}].candidates[{j}]."), 1);
+                check_fractions(&c.potential, "potential").map_err(at)?;
+                check_fractions(&c.exclusive, "exclusive").map_err(at)?;
+                check_fractions(&c.mass, "mass").map_err(at)?;
+            }
+            for (k, d) in f.dominant.iter().enumerate() {
+                if let Some(d) = d
+                    && !f.candidates.iter().any(|c| c.leaf == *d)
+                {
+                    return Err(format!("field `fruits[{i}].dominant[{k}]`: leaf {d} is not a candidate"));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The labels of fruit `id`.
     pub fn fruit(&self, id: u32) -> Option<&FruitLabels> {
         self.fruits.iter().find(|f| f.fruit == id)

@@ -574,9 +574,7 @@ impl PlantConfig {
         err = err.or(c.error.take());
 
         let mut c = Check { prefix: "plant.placement", error: None };
-        if self.placement.max_attempts == 0 {
-            c.fail("max_attempts", "must be at least 1".into());
-        }
+        c.scalar("max_attempts", self.placement.max_attempts as f64, 1.0, 1000.0);
         err = err.or(c.error.take());
         match err {
             Some(e) => Err(e),

@@ -35,7 +35,7 @@ impl Ranker for RandomRanker {
 fn observed(input: &SceneInput<'_>, instance: u32) -> Result<(Vec3, Vec3)> {
     let n = input
         .node(instance)
-        .with_context(|| format!("scene {}: organ {instance} has no points in cloud.ply", input.index))?;
+        .with_context(|| format!("{}: organ {instance} has no points", input.loaded.dir.join("cloud.ply").display()))?;
     Ok((n.centroid, n.extent))
 }
 

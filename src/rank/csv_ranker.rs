@@ -6,10 +6,11 @@
 //!   scores — the layout `sgdor eval --per-query` writes, so its output feeds straight back in.
 //!
 //! `scene` is the scene index (`12` or `00012`), `fruit` and `leaf` organ ids, `direction` 0–17.
-//! A query's `union` is taken from its first row; a blank `union` means none. Candidate leaves a
-//! query does not score rank last; scored leaves that are not candidates of that fruit are
-//! ignored. Rows naming a scene, fruit or leaf that does not exist are errors that name the line
-//! and column.
+//! A query's `union` is the one its rows give (a blank `union` gives none; two rows giving
+//! different values are an error). Candidate leaves a query does not score rank last; scored
+//! leaves that are not candidates of that fruit are ignored. Rows naming a scene outside the
+//! evaluated scenes, or a fruit or leaf that does not exist, a leaf scored twice for one query,
+//! are errors that name the line and column.
 
 use super::{Ranker, Ranking, SceneInput, SceneRanking, rank_each_query};
 use crate::occlusion::{FruitLabels, K};
@@ -98,9 +99,22 @@ impl CsvRanker {
             }
         }
         let mut queries: HashMap<(u32, u32, usize), Entry> = HashMap::new();
+        // A per-query file of several rankers (`eval --per-query` with two `--ranker`s) would
+        // otherwise mix their scores into one ranking.
+        let ranker_column = header.iter().position(|h| h == "ranker");
+        let mut first_ranker: Option<(String, u64)> = None;
         for rec in rdr.records() {
             let rec = rec.map_err(|e| anyhow::anyhow!("{shown}: {e}"))?;
             let line = rec.position().map(|p| p.line()).unwrap_or(0);
+            if let Some(r) = ranker_column.and_then(|i| rec.get(i)) {
+                match &first_ranker {
+                    None => first_ranker = Some((r.to_string(), line)),
+                    Some((first, at)) if first != r => bail!(
+                        "{shown}:{line}: column `ranker`: `{r}` differs from `{first}` on line {at}; a csv: file holds one ranker's rows"
+                    ),
+                    _ => {}
+                }
+            }
             let bad = |e| cell_error(&shown, line, &header, &rec, e);
             let not_nan = |x: f64, n: &str| -> Result<f64> {
                 if x.is_nan() {
@@ -141,8 +155,23 @@ impl CsvRanker {
                     bail!("{shown}:{line}: column `union`: {u} is outside [0, 1]");
                 }
             }
-            let entry = queries.entry((scene, fruit, k)).or_insert(Entry { line, leaves: Vec::new(), union });
-            entry.leaves.extend(leaves.into_iter().map(|(l, s)| (l, s, line)));
+            let entry = queries.entry((scene, fruit, k)).or_insert(Entry { line, leaves: Vec::new(), union: None });
+            match (entry.union, union) {
+                (Some(a), Some(b)) if a != b => bail!(
+                    "{shown}:{line}: column `union`: {b} conflicts with {a} given for scene {scene} fruit {fruit} direction {k} on line {}",
+                    entry.line
+                ),
+                (None, Some(b)) => entry.union = Some(b),
+                _ => {}
+            }
+            for (l, s) in leaves {
+                if let Some((_, _, first)) = entry.leaves.iter().find(|(x, _, _)| *x == l) {
+                    bail!(
+                        "{shown}:{line}: column `leaf`: leaf {l} of scene {scene} fruit {fruit} direction {k} is already scored on line {first} (one ranker per file)"
+                    );
+                }
+                entry.leaves.push((l, s, line));
+            }
         }
         Ok(Self { name: name.to_string(), path: path.to_path_buf(), queries })
     }
@@ -153,15 +182,14 @@ impl Ranker for CsvRanker {
         &self.name
     }
 
-    fn check(&self, scenes: u32) -> Result<()> {
-        if let Some(e) =
-            self.queries.iter().filter(|((s, _, _), _)| *s >= scenes).map(|(_, e)| e).min_by_key(|e| e.line)
-        {
-            let scene = self.queries.iter().find(|(_, x)| x.line == e.line).map(|(k, _)| k.0).unwrap_or(0);
+    fn check(&self, scenes: &[u32]) -> Result<()> {
+        let outside = self.queries.iter().filter(|((s, _, _), _)| scenes.binary_search(s).is_err());
+        if let Some(((scene, _, _), e)) = outside.min_by_key(|(_, e)| e.line) {
             bail!(
-                "{}:{}: column `scene`: unknown scene {scene} (the dataset has {scenes})",
+                "{}:{}: column `scene`: scene {scene} is not among the {} scenes evaluated (check the dataset and --split)",
                 self.path.display(),
-                e.line
+                e.line,
+                scenes.len()
             );
         }
         Ok(())

@@ -238,10 +238,10 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
         return Err(SettingError::new(Setting::Rankers, "name at least one ranker").into());
     }
     let manifest = read_manifest(&opts.dir)?;
-    for r in rankers {
-        r.check(manifest.scenes)?;
-    }
     let scenes = manifest.split_scenes(opts.split);
+    for r in rankers {
+        r.check(&scenes)?;
+    }
     if scenes.is_empty() {
         bail!("{}: the {:?} split is empty", opts.dir.display(), opts.split);
     }

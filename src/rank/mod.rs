@@ -91,9 +91,9 @@ pub trait Ranker: Send + Sync {
     fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
         Ok((self.rank_scene(input)?, None))
     }
-    /// Checks the ranker against the dataset before any work (e.g. a CSV naming scenes that do
-    /// not exist). `scenes` is the dataset's scene count.
-    fn check(&self, _scenes: u32) -> Result<()> {
+    /// Checks the ranker against the run before any work (e.g. a CSV naming scenes the run
+    /// does not evaluate). `scenes` are the indices of the scenes evaluated, ascending.
+    fn check(&self, _scenes: &[u32]) -> Result<()> {
         Ok(())
     }
 }
@@ -122,6 +122,9 @@ pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random"
 pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
     let refused = |problem: String| SettingError::new(Setting::Rankers, format!("{name}: {problem}"));
     if let Some(path) = name.strip_prefix("model:") {
+        if path.is_empty() {
+            return Err(refused("no folder given (write model:PATH)".into()));
+        }
         #[cfg(feature = "learn")]
         return model_ranker::ModelRanker::load(name, std::path::Path::new(path))
             .map(|r| Box::new(r) as Box<dyn Ranker>)
@@ -132,6 +135,9 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
         )));
     }
     if let Some(path) = name.strip_prefix("csv:") {
+        if path.is_empty() {
+            return Err(refused("no file given (write csv:PATH)".into()));
+        }
         return csv_ranker::CsvRanker::load(name, std::path::Path::new(path))
             .map(|r| Box::new(r) as Box<dyn Ranker>)
             .map_err(|e| refused(format!("{e:#}")));

@@ -49,7 +49,7 @@ struct ScenePoints {
 }
 
 fn rank_fruit(sp: &ScenePoints, f: &FruitLabels, s: f32) -> Result<[Ranking; K]> {
-    let pts = sp.fruits.get(&f.fruit).with_context(|| format!("fruit {} has no points in cloud.ply", f.fruit))?;
+    let pts = sp.fruits.get(&f.fruit).with_context(|| format!("fruit {} has no points", f.fruit))?;
     let centroid = pts.iter().copied().fold(Vec3::ZERO, |a, p| a + p) / pts.len() as f32;
     let cand_index: HashMap<u32, usize> = f.candidates.iter().enumerate().map(|(i, c)| (c.leaf, i)).collect();
     let rankings: Vec<Ranking> = (0..K)
@@ -123,6 +123,11 @@ impl Ranker for SilhouetteRanker {
             }
         }
         let s = input.labels.voxel_size;
-        input.labels.fruits.par_iter().map(|f| rank_fruit(&sp, f, s)).collect()
+        input
+            .labels
+            .fruits
+            .par_iter()
+            .map(|f| rank_fruit(&sp, f, s).with_context(|| input.loaded.dir.join("cloud.ply").display().to_string()))
+            .collect()
     }
 }

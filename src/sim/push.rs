@@ -60,26 +60,31 @@ impl Default for PushParams {
 }
 
 impl PushParams {
-    /// Checks every field.
+    /// Checks every field against its sane range ([`PushParams::RANGES`]): beyond them a trial
+    /// simulates minutes of physics (a speed of 1e-9 m/s, a hold of 1e9 s) or pushes through
+    /// the whole canopy.
     pub fn validate(&self) -> Result<(), SettingError> {
-        for (setting, v) in [
-            (Setting::PushDistance, self.push_distance),
-            (Setting::Speed, self.speed),
-            (Setting::ApproachSpeed, self.approach_speed),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SettingError::new(setting, format!("{v} must be positive")));
-            }
-        }
-        for (setting, v) in
-            [(Setting::Standoff, self.standoff), (Setting::Hold, self.hold), (Setting::Clearance, self.clearance)]
-        {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(SettingError::new(setting, format!("{v} must be non-negative")));
+        let values = [self.push_distance, self.speed, self.approach_speed, self.standoff, self.hold, self.clearance];
+        for ((setting, lo, hi, open_low), v) in Self::RANGES.into_iter().zip(values) {
+            let inside = v.is_finite() && v <= hi && if open_low { v > lo } else { v >= lo };
+            if !inside {
+                let low = if open_low { "(" } else { "[" };
+                return Err(SettingError::new(setting, format!("{v} is outside {low}{lo}, {hi}]")));
             }
         }
         Ok(())
     }
+
+    /// Each field's range, in field order: setting, lower bound, upper bound, whether the lower
+    /// bound is excluded (docs/design.md#sane-ranges).
+    pub const RANGES: [(Setting, f32, f32, bool); 6] = [
+        (Setting::PushDistance, 0.0, 0.3, true),
+        (Setting::Speed, 0.01, 2.0, false),
+        (Setting::ApproachSpeed, 0.01, 2.0, false),
+        (Setting::Standoff, 0.0, 0.5, false),
+        (Setting::Hold, 0.0, 10.0, false),
+        (Setting::Clearance, 0.0, 0.05, false),
+    ];
 }
 
 /// A planned push.

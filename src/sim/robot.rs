@@ -115,6 +115,25 @@ pub const GANTRY_URDF: &str = include_str!("../../robots/gantry.urdf");
 /// Default tip link name.
 pub const DEFAULT_TIP_LINK: &str = "tip";
 
+/// Largest offset of a URDF origin and largest joint limit, metres (a gantry's beams included).
+pub const MAX_URDF_OFFSET: f64 = 100.0;
+/// Largest size of a collider of the end-effector group, metres.
+pub const MAX_COLLIDER_SIZE: f64 = 1.0;
+/// Largest lateral half-width of the tip collider (the finger's contact radius), metres.
+pub const MAX_CONTACT_RADIUS: f32 = 0.05;
+
+/// Refuses an origin that is not finite or lies beyond [`MAX_URDF_OFFSET`] (as `f32` it would
+/// overflow or swallow the canopy's millimetres), or an angle that is not finite.
+fn check_origin(p: &urdf_rs::Pose, what: &str) -> Result<()> {
+    if let Some(v) = p.xyz.0.iter().find(|v| !(v.is_finite() && v.abs() <= MAX_URDF_OFFSET)) {
+        bail!("{what}: origin xyz {v} is not a finite offset within ±{MAX_URDF_OFFSET} m");
+    }
+    if let Some(v) = p.rpy.0.iter().find(|v| !v.is_finite()) {
+        bail!("{what}: origin rpy {v} is not a finite angle");
+    }
+    Ok(())
+}
+
 fn pose_of(p: &urdf_rs::Pose) -> Pose {
     let [x, y, z] = p.xyz.0.map(|v| v as f32);
     let [roll, pitch, yaw] = p.rpy.0.map(|v| v as f32);
@@ -124,11 +143,16 @@ fn pose_of(p: &urdf_rs::Pose) -> Pose {
 }
 
 fn positive(v: f64, what: &str, link: &str) -> Result<f32> {
-    if v.is_finite() && v > 0.0 { Ok(v as f32) } else { bail!("link `{link}`: {what} {v} must be positive") }
+    if v.is_finite() && v > 0.0 && v <= MAX_COLLIDER_SIZE {
+        Ok(v as f32)
+    } else {
+        bail!("link `{link}`: {what} {v} is outside (0, {MAX_COLLIDER_SIZE}] m")
+    }
 }
 
 /// The collider of one URDF collision element, in its link's frame.
 fn collision_shape(c: &urdf_rs::Collision, link: &str) -> Result<(SharedShape, Pose, TipKind)> {
+    check_origin(&c.origin, &format!("link `{link}`: collision"))?;
     let origin = pose_of(&c.origin);
     // parry's cylinders and capsules lie along y; URDF's along z.
     let y_to_z = Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2);
@@ -179,6 +203,7 @@ impl Robot {
         let parent_joint: HashMap<&str, &urdf_rs::Joint> =
             urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
         for j in &urdf.joints {
+            check_origin(&j.origin, &format!("joint `{}`", j.name))?;
             for l in [&j.parent.link, &j.child.link] {
                 if !links.contains_key(l.as_str()) {
                     bail!("joint `{}` names link `{l}`, which the robot does not have", j.name);
@@ -230,6 +255,11 @@ impl Robot {
         let aabb = tip_shape.compute_aabb(&tip_pose);
         let half = aabb.half_extents();
         let contact_radius = half.x.min(half.y);
+        if !(contact_radius.is_finite() && contact_radius <= MAX_CONTACT_RADIUS) {
+            bail!(
+                "tip link `{tip_link}`: contact radius {contact_radius} m (the tip collider's lateral half-width) is beyond the allowed {MAX_CONTACT_RADIUS} m"
+            );
+        }
         let c = aabb.center();
         let tcp = Vec3::new(c.x, c.y, aabb.maxs.z - contact_radius);
 
@@ -289,6 +319,10 @@ impl Robot {
                         bail!("joint `{}`: zero axis", j.name);
                     }
                     let (lo, hi) = (j.limit.lower as f32, j.limit.upper as f32);
+                    let within = |v: f64| v.is_finite() && v.abs() <= MAX_URDF_OFFSET;
+                    if !within(j.limit.lower) || !within(j.limit.upper) {
+                        bail!("joint `{}`: limits {lo}..{hi} are not finite within ±{MAX_URDF_OFFSET} m", j.name);
+                    }
                     if lo.is_nan() || hi.is_nan() || lo > hi {
                         bail!("joint `{}`: limits {lo}..{hi} are empty", j.name);
                     }

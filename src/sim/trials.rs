@@ -734,7 +734,7 @@ pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> 
     let manifest = read_manifest(&opts.dir)?;
     let rankers = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<Vec<Box<dyn Ranker>>, _>>()?;
     for r in &rankers {
-        r.check(manifest.scenes)?;
+        r.check(&manifest.split_scenes(opts.split))?;
     }
     let robot = match &opts.robot {
         Some(p) => Robot::load(p, &opts.tip_link)?,

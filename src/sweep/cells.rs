@@ -84,6 +84,19 @@ pub fn expand_cells(s: &Scenario) -> Result<Vec<Cell>> {
     if let toml::Value::Table(t) = &mut base {
         t.insert("sweep".into(), toml::Value::Table(toml::Table::new()));
     }
+    let combos = axes.iter().try_fold(s.seeds as usize, |n, a| n.checked_mul(a.1.len()));
+    match combos {
+        Some(n) if n <= crate::limits::MAX_CELLS => {}
+        _ => {
+            let sizes: Vec<String> = axes.iter().map(|a| a.1.len().to_string()).collect();
+            bail!(
+                "[sweep]: {} seeds × axes of {} values make more than the {} cells a sweep may have",
+                s.seeds,
+                sizes.join(" × "),
+                crate::limits::MAX_CELLS
+            );
+        }
+    }
     let combos: usize = axes.iter().map(|a| a.1.len()).product();
     let mut cells = Vec::with_capacity(combos * s.seeds as usize);
     for combo in 0..combos {

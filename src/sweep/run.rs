@@ -91,6 +91,9 @@ pub struct SweepOptions {
     pub shard: Option<(usize, usize)>,
     /// Progress bar on stderr.
     pub progress: bool,
+    /// Run even when the cells of this run exceed the work budget
+    /// ([`crate::limits::WORK_BUDGET`], estimated by [`Scenario::work`]).
+    pub allow_large: bool,
 }
 
 /// What a sweep run did.
@@ -237,6 +240,10 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     opts.validate()?;
     let scenario = load_scenario(&opts.scenario)?;
     let cells = expand_cells(&scenario)?;
+    let mine = cells.iter().filter(|c| opts.shard.is_none_or(|(i, n)| c.index % n == i));
+    let (count, work) = mine.fold((0, 0.0), |(n, w), c| (n + 1, w + c.scenario.work()));
+    crate::limits::check_budget(&format!("this sweep ({count} cells)"), work, opts.allow_large)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", opts.scenario.display()))?;
     let out = opts.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let ident = identity(&scenario)?;

@@ -294,6 +294,20 @@ impl TrainSettings {
 }
 
 impl Scenario {
+    /// Estimated work of one cell, in default-scene equivalents: generating its dataset
+    /// ([`crate::limits::dataset_work`]) plus its push trials ([`crate::limits::push_trials`]).
+    pub fn work(&self) -> f64 {
+        let generate = crate::limits::dataset_work(self.scenes, &self.plant, &self.cloud);
+        let p = &self.push;
+        let pushes = if p.enabled {
+            let per_scene = (p.queries_per_scene > 0).then_some(p.queries_per_scene);
+            crate::limits::push_trials(self.scenes, self.rankers.len(), per_scene)
+        } else {
+            0.0
+        };
+        generate + pushes
+    }
+
     /// Checks the fields that serde cannot; the rules of the stages a cell runs are theirs
     /// ([`crate::dataset::GenerateOptions::validate`], [`crate::sim::PushOptions::validate`],
     /// [`crate::sim::PhysicsModel::check`]), named here by the scenario's keys.
@@ -301,8 +315,8 @@ impl Scenario {
         if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
             bail!("field `name`: `{}` must be non-empty letters, digits, '-' or '_'", self.name);
         }
-        if self.seeds == 0 {
-            bail!("field `seeds`: must be at least 1");
+        if !(1..=crate::limits::MAX_SEEDS).contains(&self.seeds) {
+            bail!("field `seeds`: {} is outside [1, {}]", self.seeds, crate::limits::MAX_SEEDS);
         }
         if self.variants.is_empty() {
             bail!("field `variants`: name at least one label variant");
