@@ -91,7 +91,7 @@ fn runaway_quantities_are_refused_before_any_work() {
         ("seeds = 4000000000\n", &["seeds"]),
         ("scenes = 4000000000\n", &["scenes"]),
         (
-            "[sweep]\n\"push.min_union\" = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n\"seed\" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n\"scenes\" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n\"val_fraction\" = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]\n\"push.hold\" = [0.1, 0.2]\n",
+            "[sweep]\n\"push.min_union\" = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n\"push.queries_per_scene\" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n\"scenes\" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n\"val_fraction\" = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]\n\"push.hold\" = [0.1, 0.2]\n",
             &["cells"],
         ),
         ("scenes = 30000\n", &["--allow-large"]),
@@ -247,7 +247,9 @@ fn ply_counts_faces_and_coordinates_are_checked() {
     });
     eval_refused(&ds, "oracle-mass", &["scenes/00000/meshes.ply", "organ 1 has no faces"]);
 
-    // A fruit's points removed from the cloud: the error names the scene folder's cloud.ply.
+    // A fruit's points removed from the cloud: the counts disagree with scene.json, and the
+    // error names the scene folder's cloud.ply (it used to be "fruit 15 has no points in
+    // cloud.ply", no scene named).
     let v = read_json(&base.join("scenes/00000/scene.json"));
     let fruit = v["organs"].as_array().unwrap().iter().position(|o| o["class"] == "fruit").unwrap() as u32;
     let ds = edited(&base, t.path(), "nofruitpoints", |ds| {
@@ -262,7 +264,7 @@ fn ply_counts_faces_and_coordinates_are_checked() {
         };
         std::fs::write(&p, ply::cloud_to_ply_bytes(&c2).unwrap()).unwrap();
     });
-    eval_refused(&ds, "silhouette", &["scenes/00000/cloud.ply", &format!("organ {fruit}")]);
+    eval_refused(&ds, "silhouette", &["scenes/00000/cloud.ply", "points, but scene.json says"]);
 }
 
 /// A URDF of the bundled finger with `edit` applied to its text.

@@ -23,6 +23,12 @@ use std::path::Path;
 /// that squared distances and products of coordinates stay finite and exact enough in `f32`.
 pub const MAX_COORDINATE: f32 = 1000.0;
 
+/// A `ply-rs` error on one line: its message and the causes it appends on further lines,
+/// joined by "; " (found by the fuzz run of tests/fuzz.rs).
+fn one_line(e: &dyn std::fmt::Display) -> String {
+    e.to_string().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ")
+}
+
 /// Refuses bytes after the last element the header declares (a header count smaller than its
 /// payload would otherwise be read short without a word). ASCII files may end in whitespace.
 fn check_no_trailing_payload<R: BufRead>(reader: &mut Reader<R>, header: &Header, name: &str) -> Result<()> {
@@ -184,7 +190,9 @@ pub fn cloud_to_ply_bytes(cloud: &PointCloud) -> Result<Vec<u8>> {
 pub fn cloud_from_ply_bytes(bytes: &[u8], name: &str) -> Result<LoadedCloud> {
     let parser = Parser::<CloudVertex>::new();
     let mut reader = Reader::new(BufReader::new(Cursor::new(bytes)));
-    let header = parser.read_header(&mut reader).map_err(|e| anyhow::anyhow!("{name}: malformed PLY header: {e}"))?;
+    let header = parser
+        .read_header(&mut reader)
+        .map_err(|e| anyhow::anyhow!("{name}: malformed PLY header: {}", one_line(&e)))?;
     let Some(def) = header.elements.get("vertex") else {
         bail!("{name}: PLY has no `vertex` element");
     };
@@ -196,7 +204,7 @@ pub fn cloud_from_ply_bytes(bytes: &[u8], name: &str) -> Result<LoadedCloud> {
     let has_class = def.properties.contains_key("class");
     let rows = parser
         .read_payload_for_element(&mut reader, def, &header)
-        .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {e}"))?;
+        .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {}", one_line(&e)))?;
     if header.elements.len() == 1 {
         check_no_trailing_payload(&mut reader, &header, name)?;
     }
@@ -329,7 +337,8 @@ pub fn meshes_from_ply_bytes(bytes: &[u8], name: &str) -> Result<SceneMeshes> {
     let mut reader = Reader::new(BufReader::new(Cursor::new(bytes)));
     let vp = Parser::<MeshVertex>::new();
     let fp = Parser::<MeshFace>::new();
-    let header = vp.read_header(&mut reader).map_err(|e| anyhow::anyhow!("{name}: malformed PLY header: {e}"))?;
+    let header =
+        vp.read_header(&mut reader).map_err(|e| anyhow::anyhow!("{name}: malformed PLY header: {}", one_line(&e)))?;
     let mut out = SceneMeshes::default();
     let mut saw_faces = false;
     for (_, def) in &header.elements {
@@ -337,7 +346,7 @@ pub fn meshes_from_ply_bytes(bytes: &[u8], name: &str) -> Result<SceneMeshes> {
             "vertex" => {
                 let rows = vp
                     .read_payload_for_element(&mut reader, def, &header)
-                    .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {e}"))?;
+                    .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {}", one_line(&e)))?;
                 out.vertices = rows.into_iter().map(|r| r.0).collect();
             }
             "face" => {
@@ -347,7 +356,7 @@ pub fn meshes_from_ply_bytes(bytes: &[u8], name: &str) -> Result<SceneMeshes> {
                 saw_faces = true;
                 let rows = fp
                     .read_payload_for_element(&mut reader, def, &header)
-                    .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {e}"))?;
+                    .map_err(|e| anyhow::anyhow!("{name}: truncated or malformed PLY payload: {}", one_line(&e)))?;
                 for (i, r) in rows.into_iter().enumerate() {
                     let [a, b, c] = r.indices[..] else { bail!("{name}: face {i} is not a triangle") };
                     out.faces.push([a, b, c]);

@@ -191,8 +191,13 @@ impl Robot {
         Self::from_urdf_str(&text, tip_link).with_context(|| format!("{}", path.display()))
     }
 
-    /// Parses URDF text; `tip_link` names the finger's tip link.
+    /// Parses URDF text; `tip_link` names the finger's tip link. Errors are one line (names
+    /// quoted from the file may hold line breaks: found by the fuzz run of tests/fuzz.rs).
     pub fn from_urdf_str(text: &str, tip_link: &str) -> Result<Self> {
+        Self::parse_urdf(text, tip_link).map_err(|e| anyhow::anyhow!(format!("{e:#}").replace(['\n', '\r'], " ")))
+    }
+
+    fn parse_urdf(text: &str, tip_link: &str) -> Result<Self> {
         let urdf = urdf_rs::read_from_string(text)
             .map_err(|e| anyhow::anyhow!("not a valid URDF: {}", e.to_string().replace('\n', " ")))?;
         let links: HashMap<&str, &urdf_rs::Link> = urdf.links.iter().map(|l| (l.name.as_str(), l)).collect();
