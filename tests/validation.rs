@@ -110,7 +110,8 @@ fn runaway_quantities_are_refused_before_any_work() {
 fn a_hand_edited_manifest_is_checked_like_fresh_settings() {
     let t = tempfile::tempdir().unwrap();
     let base = dataset(t.path(), 3, 4);
-    let edits: [(&str, fn(&mut Value), &str); 4] = [
+    type Edit = fn(&mut Value);
+    let edits: [(&str, Edit, &str); 4] = [
         ("voxel", |m| m["config"]["cloud"]["voxel_size"] = 1e-9.into(), "config.cloud.voxel_size"),
         ("dup", |m| m["split"]["train"] = serde_json::json!([0, 0, 1, 2]), "split.train"),
         (
@@ -150,7 +151,8 @@ fn labels_and_organ_records_are_checked_when_read() {
     let first = |class: &str| organs.iter().position(|o| o["class"] == class).unwrap();
     let (leaf, stem) = (first("leaf"), first("stem"));
     assert!(!v["labels"]["fruits"].as_array().unwrap().is_empty());
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         ("union", Box::new(|v| v["labels"]["fruits"][0]["union"][3] = 5.0.into()), "labels.fruits[0].union[3]"),
         (
             "mass",

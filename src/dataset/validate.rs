@@ -64,7 +64,8 @@ mod tests {
     #[test]
     fn a_fresh_manifest_passes_and_edits_name_their_field() {
         manifest().validate().unwrap();
-        let cases: [(fn(&mut Manifest), &str); 7] = [
+        type Edit = fn(&mut Manifest);
+        let cases: [(Edit, &str); 7] = [
             (|m| m.config.cloud.voxel_size = 1e-9, "config.cloud.voxel_size"),
             (|m| m.scenes = 0, "scenes"),
             (|m| m.val_fraction = f64::NAN, "val_fraction"),
