@@ -40,10 +40,11 @@ pub struct GenerateArgs {
     /// Fraction of scenes in the validation split.
     #[arg(long, default_value_t = 0.2)]
     val_fraction: f64,
-    /// Replace an existing dataset in a non-empty OUT.
+    /// Replace the sgdor dataset in OUT (anything else there is refused, never deleted).
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// Complete an interrupted run with the same settings (only missing scenes are made).
+    /// Complete an interrupted run with the same settings (scenes whose files fail their recorded
+    /// sizes or SHA-256 are made again).
     #[arg(long)]
     resume: bool,
     /// Skip the voxel z-buffer occlusion labels.
@@ -73,8 +74,10 @@ impl GenerateArgs {
         let opts = self.options()?;
         let t = std::time::Instant::now();
         let r = dataset::generate_dataset(&opts)?;
+        let repaired =
+            if r.repaired > 0 { format!(", {} damaged or unfinished remade", r.repaired) } else { String::new() };
         eprintln!(
-            "generated {} scenes ({} already complete) into {} in {:.1} s: {} points, {} triangles",
+            "generated {} scenes ({} already complete{repaired}) into {} in {:.1} s: {} points, {} triangles",
             r.generated,
             r.skipped,
             self.out.display(),
@@ -205,6 +208,30 @@ impl DefaultConfigArgs {
     /// Prints the preset's generator config as TOML.
     pub fn run(self) -> Result<()> {
         print!("{}", toml::to_string(&parse_preset(&self.preset)?.config())?);
+        Ok(())
+    }
+}
+
+/// `sgdor check DIR`.
+#[derive(Args)]
+pub struct CheckArgs {
+    /// Dataset folder.
+    dir: PathBuf,
+}
+
+impl CheckArgs {
+    /// Prints the report (a line per problem, then a summary); an error when anything is wrong.
+    pub fn run(self) -> Result<()> {
+        let r = dataset::check::check_dataset(&self.dir)?;
+        print!("{}", r.render(&self.dir));
+        if !r.problems.is_empty() {
+            anyhow::bail!(
+                "{}: {} problems (listed above; first: {})",
+                self.dir.display(),
+                r.problems.len(),
+                r.problems[0]
+            );
+        }
         Ok(())
     }
 }

@@ -80,6 +80,9 @@ enum Command {
     Summary(dataset::SummaryArgs),
     /// Print a preset's generator config as TOML.
     DefaultConfig(dataset::DefaultConfigArgs),
+    /// Verify a dataset: manifest, every scene's files against their recorded sizes and SHA-256,
+    /// scenes and labels read back, no stray or temp files (exit 2 on any problem).
+    Check(dataset::CheckArgs),
 }
 
 /// Runs the parsed command line.
@@ -108,6 +111,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench { what } => what.run(),
         Command::Summary(a) => a.run(),
         Command::DefaultConfig(a) => a.run(),
+        Command::Check(a) => a.run(),
     }
 }
 

@@ -2,9 +2,12 @@
 //! `cloud.ply` and `meshes.ply` (formats in docs/design.md#file-formats).
 //!
 //! Scene `n` of a dataset depends only on the resolved config, the dataset seed and `n`, so an
-//! interrupted run resumed with `--resume` produces the same bytes as one clean run.
+//! interrupted run resumed with `--resume` produces the same bytes as one clean run. Each
+//! finished scene carries a completion marker with its files' sizes and SHA-256 digests
+//! ([`check`]), which `--resume`, every reader and `sgdor check` verify.
 
 pub mod canopy;
+pub mod check;
 pub mod config;
 pub mod generate;
 pub mod label;
