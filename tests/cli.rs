@@ -46,7 +46,7 @@ fn same_seed_gives_identical_bytes_whatever_the_threads() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let ta = tree(&a);
-    assert_eq!(ta.len(), 2 + 4 * 3, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
+    assert_eq!(ta.len(), 2 + 4 * 4, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
     assert!(ta == tree(&b), "thread count changed the bytes");
     let o = sgdor(&["generate", "--scenes", "4", "--seed", "8", "--out", c.to_str().unwrap()]);
     assert!(o.status.success());
@@ -71,7 +71,11 @@ fn resume_fills_in_missing_scenes_with_the_same_bytes() {
     std::fs::write(part.join("scenes/00003/cloud.ply"), b"ply\ntruncated").unwrap();
     let o = generate(&part, &["--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("generated 2 scenes (2 already complete)"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("generated 2 scenes (2 already complete, 1 damaged or unfinished remade)"),
+        "{}",
+        stderr(&o)
+    );
     assert!(tree(&full) == tree(&part), "resumed dataset differs from a clean run");
     // Resuming with other settings is refused.
     let o = sgdor(&["generate", "--scenes", "4", "--seed", "9", "--out", part.to_str().unwrap(), "--resume"]);

@@ -142,7 +142,7 @@ fn the_greenhouse_preset_is_byte_deterministic_across_thread_counts() {
     generate(&a, "1");
     generate(&b, "2");
     let ta = tree(&a);
-    assert_eq!(ta.len(), 2 + 3 * 3, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
+    assert_eq!(ta.len(), 2 + 3 * 4, "{:?}", ta.iter().map(|x| &x.0).collect::<Vec<_>>());
     assert!(ta == tree(&b), "thread count changed the bytes");
     // The manifest records the resolved preset, and the canopy file has a row per scene + mean.
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("manifest.json")).unwrap()).unwrap();

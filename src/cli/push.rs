@@ -127,6 +127,7 @@ impl PushArgs {
         let mut opts = self.trial.options()?;
         opts.model = PhysicsModel { backend: self.backend, leaf_model: self.leaf_model };
         opts.model.check()?;
+        let _lock = sgdor::util::lock::FolderLock::acquire(&self.trial.out)?;
         let out = run_push(&opts)?;
         write_outputs(&self.trial.out, &out)?;
         print!("{}", summary_table(&out));
@@ -170,6 +171,7 @@ impl CompareArgs {
     pub fn run(self) -> Result<()> {
         let opts = self.trial.options()?;
         let models = models_or_all(&self.models)?;
+        let _lock = sgdor::util::lock::FolderLock::acquire(&self.trial.out)?;
         let c = compare_models(&opts, &models)?;
         write_comparison(&self.trial.out, &c)?;
         print!("{}", comparison_table(&c));

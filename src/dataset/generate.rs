@@ -125,6 +125,10 @@ fn would_delete(out: &Path) -> String {
     format!("would write among its {n} entries ({}{})", names.join(", "), if n > 3 { ", …" } else { "" })
 }
 
+fn folder_is_empty(dir: &Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|mut rd| rd.next().is_none())
+}
+
 /// Whether scene `index` under `scenes_dir` is complete: its marker (and the record the old
 /// manifest holds for it, if any) matches every file's size and SHA-256.
 fn scene_verified(scenes_dir: &Path, index: u32, old: Option<&SceneRecord>) -> Option<SceneRecord> {
@@ -159,10 +163,11 @@ pub fn generate_dataset(opts: &GenerateOptions) -> Result<GenerateReport> {
     let manifest_path = out.join("manifest.json");
     let lock = FolderLock::acquire(out)?;
     remove_stale_temps(out)?;
+    // The lock file, and an empty `scenes/` (a run killed before its manifest), count as nothing.
     let non_empty = std::fs::read_dir(out)
         .with_context(|| format!("{}: cannot read", out.display()))?
         .flatten()
-        .any(|e| e.file_name() != LOCK_FILE);
+        .any(|e| e.file_name() != LOCK_FILE && !(e.file_name() == "scenes" && folder_is_empty(&e.path())));
     let mut old_records: Vec<SceneRecord> = Vec::new();
     if opts.resume {
         if !manifest_path.is_file() {

@@ -1,11 +1,14 @@
 //! `sgdor label DIR --variant NAME`: labels every scene of a dataset with one variant and writes
-//! `labels_NAME.json` next to each scene's files (atomically; reruns overwrite with equal bytes).
+//! `labels_NAME.json` next to each scene's files (reruns overwrite with equal bytes). The dataset
+//! folder is locked for the run, and the files are staged and committed together only once
+//! every scene is labelled, so a failing scene leaves no label file behind.
 
 use super::load_scene;
 use super::manifest::read_manifest;
 use super::scene_file::scene_dir_name;
 use crate::occlusion::{LabelParams, LabelVariant, label_scene};
-use crate::util::write_atomic;
+use crate::util::lock::FolderLock;
+use crate::util::staged::StagedFiles;
 use anyhow::{Context, Result};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -14,20 +17,27 @@ use std::path::Path;
 /// Labels every scene of the dataset at `dir`; returns the number of scenes labelled.
 pub fn label_dataset(dir: &Path, variant: LabelVariant, progress: bool) -> Result<u32> {
     let m = read_manifest(dir)?;
+    let _lock = FolderLock::acquire(dir)?;
     let params = LabelParams::new(m.config.cloud.voxel_size as f32);
     let bar = if progress { ProgressBar::new(m.scenes as u64) } else { ProgressBar::hidden() };
-    (0..m.scenes)
+    let staged: Vec<StagedFiles> = (0..m.scenes)
         .into_par_iter()
         .map(|i| {
             let sdir = dir.join("scenes").join(scene_dir_name(i));
             let loaded = load_scene(&sdir)?;
             let labels = label_scene(&loaded.scene, &loaded.cloud, variant, &params)
                 .with_context(|| format!("{}: labelling", sdir.display()))?;
-            write_atomic(&sdir.join(variant.file_name()), &serde_json::to_vec(&labels)?)?;
+            let mut s = StagedFiles::new();
+            s.stage(&sdir.join(variant.file_name()), &serde_json::to_vec(&labels)?)?;
             bar.inc(1);
-            Ok(())
+            Ok(s)
         })
-        .collect::<Result<Vec<()>>>()?;
+        .collect::<Result<_>>()?;
     bar.finish_and_clear();
+    let mut all = StagedFiles::new();
+    for s in staged {
+        all.absorb(s)?;
+    }
+    all.commit()?;
     Ok(m.scenes)
 }

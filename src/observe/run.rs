@@ -434,6 +434,7 @@ fn observe_scene_dir(
     let obs = observe_scene(&loaded.scene, &loaded.cloud, views, settings)
         .with_context(|| format!("{}: observing", sdir.display()))?;
     std::fs::create_dir_all(odir).with_context(|| format!("{}: cannot create", odir.display()))?;
+    crate::util::remove_stale_temps(odir)?;
     let images = odir.join("images");
     if images.exists() {
         std::fs::remove_dir_all(&images).with_context(|| format!("{}: cannot remove", images.display()))?;
@@ -456,6 +457,7 @@ fn observe_scene_dir(
 /// `sgdor observe`: observes every scene of the dataset in parallel (resumable, deterministic).
 pub fn observe_dataset(opts: &ObserveOptions) -> Result<ObserveReport> {
     let (settings, scenes) = resolve(opts)?;
+    let _lock = crate::util::lock::FolderLock::acquire(&opts.dir)?;
     let settings_json = serde_json::to_vec_pretty(&settings)?;
     let scenes_dir = opts.dir.join("scenes");
     let dirs: Vec<(PathBuf, PathBuf)> = (0..scenes)

@@ -13,8 +13,8 @@ use crate::metrics::{
 use crate::occlusion::{FruitLabels, K, LabelVariant};
 use crate::util::csv_fields;
 use crate::util::csv_rows::to_csv;
+use crate::util::staged::{StagedFiles, ensure_distinct};
 use crate::util::text_table::{Align, TextTable};
-use crate::util::write_atomic;
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -412,13 +412,19 @@ pub fn eval_table(rows: &[EvalRow]) -> String {
     t.render()
 }
 
-/// Runs [`evaluate`] and writes the CSVs atomically (only after every ranker succeeded).
+/// Runs [`evaluate`] and writes the CSVs (only after every ranker succeeded, both committed
+/// together; an existing file is replaced only when it is this kind of sgdor CSV).
 pub fn run_eval(opts: &EvalOptions, out: &Path, per_query: Option<&Path>) -> Result<EvalOutput> {
-    let result = evaluate(opts)?;
-    write_atomic(out, &eval_csv(&result.rows)?)?;
     if let Some(p) = per_query {
-        write_atomic(p, &per_query_csv(&result.rows, &result.queries)?)?;
+        ensure_distinct(out, p)?;
     }
+    let result = evaluate(opts)?;
+    let mut staged = StagedFiles::new();
+    staged.stage_csv(out, &eval_csv(&result.rows)?)?;
+    if let Some(p) = per_query {
+        staged.stage_csv(p, &per_query_csv(&result.rows, &result.queries)?)?;
+    }
+    staged.commit()?;
     Ok(result)
 }
 

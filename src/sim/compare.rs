@@ -24,7 +24,6 @@ use super::trials::{
 use crate::error::{Setting, SettingError};
 use crate::util::csv_fields;
 use crate::util::csv_rows::{header as header_of, to_csv};
-use crate::util::write_atomic;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -475,20 +474,20 @@ pub fn rankers_csv(runs: &[ModelRun]) -> Result<Vec<u8>> {
     w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
 }
 
-/// Writes every output of a comparison into `out` (created if missing).
+/// Writes every CSV of a comparison into `out` (created if missing), committed together; an
+/// existing file is replaced only when it is the same kind of sgdor CSV.
 pub fn write_comparison(out: &Path, c: &Comparison) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let mut staged = crate::util::staged::StagedFiles::new();
     for r in &c.runs {
         let d = out.join(r.model.label());
-        std::fs::create_dir_all(&d).with_context(|| format!("{}: cannot create", d.display()))?;
-        write_atomic(&d.join("trials.csv"), &trials_csv(&r.output.trials)?)?;
-        write_atomic(&d.join("queries.csv"), &queries_csv(&r.output.queries)?)?;
-        write_atomic(&d.join("summary.csv"), &summary_csv(&r.output.summary, &r.output.correlations)?)?;
+        staged.stage_csv(&d.join("trials.csv"), &trials_csv(&r.output.trials)?)?;
+        staged.stage_csv(&d.join("queries.csv"), &queries_csv(&r.output.queries)?)?;
+        staged.stage_csv(&d.join("summary.csv"), &summary_csv(&r.output.summary, &r.output.correlations)?)?;
     }
-    write_atomic(&out.join("pairs.csv"), &pairs_csv(&c.pairs)?)?;
-    write_atomic(&out.join("rankers.csv"), &rankers_csv(&c.runs)?)?;
-    write_atomic(&out.join("compare.csv"), &compare_csv(&c.summary)?)?;
-    Ok(())
+    staged.stage_csv(&out.join("pairs.csv"), &pairs_csv(&c.pairs)?)?;
+    staged.stage_csv(&out.join("rankers.csv"), &rankers_csv(&c.runs)?)?;
+    staged.stage_csv(&out.join("compare.csv"), &compare_csv(&c.summary)?)?;
+    staged.commit()
 }
 
 /// The comparison as terminal tables.

@@ -28,7 +28,6 @@ use crate::rank::{Ranker, SceneInput, parse_ranker};
 use crate::util::csv_fields;
 use crate::util::csv_rows::to_csv;
 use crate::util::text_table::{Align, TextTable};
-use crate::util::write_atomic;
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
 use parry3d::math::Vec3;
@@ -1155,13 +1154,14 @@ pub fn summary_table(out: &PushOutput) -> String {
     s
 }
 
-/// Writes `trials.csv`, `queries.csv` and `summary.csv` into `out` (created if missing).
+/// Writes `trials.csv`, `queries.csv` and `summary.csv` into `out` (created if missing),
+/// committed together; an existing file is replaced only when it is the same kind of sgdor CSV.
 pub fn write_outputs(out_dir: &Path, out: &PushOutput) -> Result<()> {
-    std::fs::create_dir_all(out_dir).with_context(|| format!("{}: cannot create", out_dir.display()))?;
-    write_atomic(&out_dir.join("trials.csv"), &trials_csv(&out.trials)?)?;
-    write_atomic(&out_dir.join("queries.csv"), &queries_csv(&out.queries)?)?;
-    write_atomic(&out_dir.join("summary.csv"), &summary_csv(&out.summary, &out.correlations)?)?;
-    Ok(())
+    let mut staged = crate::util::staged::StagedFiles::new();
+    staged.stage_csv(&out_dir.join("trials.csv"), &trials_csv(&out.trials)?)?;
+    staged.stage_csv(&out_dir.join("queries.csv"), &queries_csv(&out.queries)?)?;
+    staged.stage_csv(&out_dir.join("summary.csv"), &summary_csv(&out.summary, &out.correlations)?)?;
+    staged.commit()
 }
 
 #[cfg(test)]

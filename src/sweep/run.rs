@@ -13,8 +13,10 @@ use crate::occlusion::LabelVariant;
 use crate::rank::eval::{EvalOptions, EvalRow, evaluate_rankers};
 use crate::sim::trials::{QueryRecord, TrialRow, queries_csv, run_push, trials_csv};
 use crate::util::csv_rows::{Columns, RowWriter, read_csv, read_rows};
+use crate::util::lock::{FolderLock, LOCK_FILE};
+use crate::util::staged::StagedFiles;
 use crate::util::text_table::{Align, TextTable};
-use crate::util::write_atomic;
+use crate::util::{is_temp_name, remove_stale_temps, write_atomic};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -162,10 +164,65 @@ fn train_cell_model(_s: &Scenario, _ds: &Path, _out: &Path) -> Result<Box<dyn cr
     bail!("this build has no `learn` feature (libtorch); rebuild with default features")
 }
 
+/// Removes what an unfinished run of a cell left in its folder, all but the training state in
+/// `model/` (which resumes; its temp files go), so the cell is made again from scratch.
+fn reset_cell_dir(dir: &Path) -> Result<()> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in rd {
+        let e = e.with_context(|| format!("{}: cannot read", dir.display()))?;
+        let p = e.path();
+        let r = if e.file_name() == "model" && p.is_dir() {
+            remove_stale_temps(&p).map(|_| ())
+        } else if p.is_dir() {
+            std::fs::remove_dir_all(&p).with_context(|| format!("{}: cannot remove", p.display()))
+        } else {
+            std::fs::remove_file(&p).with_context(|| format!("{}: cannot remove", p.display()))
+        };
+        r?;
+    }
+    Ok(())
+}
+
+/// Checks what cells would otherwise only find when they run (ranker names, label variants,
+/// the split), so a bad scenario writes nothing.
+fn preflight(s: &Scenario) -> Result<()> {
+    for v in &s.variants {
+        v.parse::<LabelVariant>()?;
+    }
+    s.eval.split.parse::<SplitChoice>()?;
+    for r in &s.rankers {
+        crate::rank::parse_ranker(r)?;
+    }
+    Ok(())
+}
+
+/// Whether `dir` holds nothing but a lock file and temp files (what a kill before the first
+/// write leaves).
+fn effectively_empty(dir: &Path) -> bool {
+    std::fs::read_dir(dir).map_or(true, |rd| {
+        rd.flatten().all(|e| e.file_name() == LOCK_FILE || e.file_name().to_str().is_some_and(is_temp_name))
+    })
+}
+
+/// Locks a sweep output folder, refusing one that holds anything but a sweep (a folder with
+/// `scenario.toml`), and removes the temp files a killed run left in it.
+fn lock_sweep_folder(out: &Path) -> Result<FolderLock> {
+    if out.is_dir() && !effectively_empty(out) && !out.join("scenario.toml").is_file() {
+        bail!(
+            "{}: not empty and not a sweep folder (no scenario.toml); a sweep writes only into a new or empty folder or one it made",
+            out.display()
+        );
+    }
+    let lock = FolderLock::acquire(out)?;
+    remove_stale_temps(out)?;
+    Ok(lock)
+}
+
 /// Generates, labels and evaluates one cell; writes its CSVs, then `cell.json` last.
 fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
     let s = &cell.scenario;
     let dir = cell_dir(out, cell.index);
+    reset_cell_dir(&dir)?;
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let ds = dir.join("dataset");
     let generate = GenerateOptions {
@@ -237,8 +294,10 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     opts.validate()?;
     let scenario = load_scenario(&opts.scenario)?;
     let cells = expand_cells(&scenario)?;
+    preflight(&scenario)?;
     let out = opts.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let lock = lock_sweep_folder(&out)?;
+    remove_stale_temps(&out.join("cells"))?;
     let ident = identity(&scenario)?;
     let ident_path = out.join("scenario.toml");
     match std::fs::read_to_string(&ident_path) {
@@ -281,10 +340,14 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     let complete = cells.iter().all(|c| cell_done(&out, c.index));
     let (table, plots) = if complete {
         let dirs: Vec<PathBuf> = cells.iter().map(|c| cell_dir(&out, c.index)).collect();
-        write_finals(&scenario, &cells, gather(&scenario, &cells, &dirs)?, &out)?
+        let mut staged = StagedFiles::new();
+        let finals = write_finals(&scenario, &cells, gather(&scenario, &cells, &dirs)?, &out, &mut staged)?;
+        staged.commit()?;
+        finals
     } else {
         Default::default()
     };
+    drop(lock);
     Ok(SweepReport {
         out,
         total: cells.len(),
@@ -326,25 +389,32 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
             missing[0]
         );
     }
-    // Every cell's files are read (and checked) before anything is written.
+    // Every cell's files are read (and checked) before anything is written; then every output is
+    // staged and committed together, into a new folder or one holding this same sweep.
     let gathered = gather(&scenario, &cells, &sources)?;
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    if let Ok(old) = std::fs::read_to_string(out.join("scenario.toml"))
+        && old != text
+    {
+        bail!("{}: holds another sweep (its scenario.toml differs); merge into another --out", out.display());
+    }
+    let _lock = lock_sweep_folder(out)?;
+    let mut staged = StagedFiles::new();
     for (c, src) in cells.iter().zip(&sources) {
         let dst = cell_dir(out, c.index);
-        if *src != dst {
-            std::fs::create_dir_all(&dst).with_context(|| format!("{}: cannot create", dst.display()))?;
+        if crate::util::staged::resolved(src) != crate::util::staged::resolved(&dst) {
             for f in CELL_FILES {
                 if !src.join(f).is_file() && f != "cell.json" && f.starts_with(['t', 'q']) {
                     continue;
                 }
                 let bytes =
                     std::fs::read(src.join(f)).with_context(|| format!("{}: cannot read", src.join(f).display()))?;
-                write_atomic(&dst.join(f), &bytes)?;
+                staged.stage(&dst.join(f), &bytes)?;
             }
         }
     }
-    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
-    let (table, plots) = write_finals(&scenario, &cells, gathered, out)?;
+    staged.stage(&out.join("scenario.toml"), text.as_bytes())?;
+    let (table, plots) = write_finals(&scenario, &cells, gathered, out, &mut staged)?;
+    staged.commit()?;
     Ok(SweepReport {
         out: out.to_path_buf(),
         total: cells.len(),
@@ -489,6 +559,7 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
 
 /// Writes `rows` after their cell columns, with a header.
 fn write_cell_rows<T: serde::Serialize + Default>(
+    staged: &mut StagedFiles,
     path: &Path,
     columns: &[String],
     rows: &[(Vec<String>, T)],
@@ -497,19 +568,26 @@ fn write_cell_rows<T: serde::Serialize + Default>(
     for (lead, row) in rows {
         w.write(lead, row)?;
     }
-    write_atomic(path, &w.finish()?)
+    staged.stage(path, &w.finish()?)
 }
 
 /// Writes `cells.csv`, `eval.csv`, `trials.csv`, `queries.csv` and `summary.csv` from the gathered
-/// cells, in cell order; returns the summary as a terminal table and what to plot.
-fn write_finals(s: &Scenario, cells: &[Cell], g: Gathered, out: &Path) -> Result<(String, SweepPlots)> {
+/// cells, in cell order, staged (the caller commits them); returns the summary as a terminal table
+/// and what to plot.
+fn write_finals(
+    s: &Scenario,
+    cells: &[Cell],
+    g: Gathered,
+    out: &Path,
+    staged: &mut StagedFiles,
+) -> Result<(String, SweepPlots)> {
     let Gathered { axes, cells: cells_rows, eval, trials, queries, pushed, scatter, pools } = g;
     let columns = cell_columns(&axes);
-    write_cell_rows(&out.join("cells.csv"), &columns, &cells_rows)?;
-    write_cell_rows(&out.join("eval.csv"), &columns, &eval)?;
+    write_cell_rows(staged, &out.join("cells.csv"), &columns, &cells_rows)?;
+    write_cell_rows(staged, &out.join("eval.csv"), &columns, &eval)?;
     if pushed {
-        write_cell_rows(&out.join("trials.csv"), &columns, &trials)?;
-        write_cell_rows(&out.join("queries.csv"), &columns, &queries)?;
+        write_cell_rows(staged, &out.join("trials.csv"), &columns, &trials)?;
+        write_cell_rows(staged, &out.join("queries.csv"), &columns, &queries)?;
     }
 
     // Rankers in the scenario's order, the simulated oracle last.
@@ -598,7 +676,7 @@ fn write_finals(s: &Scenario, cells: &[Cell], g: Gathered, out: &Path) -> Result
             f(row.r1),
         ]);
     }
-    write_atomic(&out.join("summary.csv"), &summary.finish()?)?;
+    staged.stage(&out.join("summary.csv"), &summary.finish()?)?;
 
     // Plots: pooled over every cell per ranker, then along each axis.
     let mut plots = SweepPlots::default();

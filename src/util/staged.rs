@@ -7,6 +7,7 @@
 
 use super::temp_path;
 use anyhow::{Context, Result, bail};
+use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -17,6 +18,8 @@ pub struct StagedFiles {
     files: Vec<(PathBuf, PathBuf)>,
     /// Folders staging created, outermost first.
     created: Vec<PathBuf>,
+    /// Destinations, resolved ([`resolved`]), to refuse one named twice.
+    keys: HashSet<PathBuf>,
 }
 
 impl StagedFiles {
@@ -28,8 +31,7 @@ impl StagedFiles {
     /// Writes `bytes` to a temp sibling of `path` (creating missing parent folders); an error
     /// when `path` is already staged (two outputs named alike would overwrite each other).
     pub fn stage(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
-        let key = resolved(path);
-        if self.files.iter().any(|(_, d)| resolved(d) == key) {
+        if !self.keys.insert(resolved(path)) {
             bail!("{}: named as two different outputs", path.display());
         }
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -49,6 +51,14 @@ impl StagedFiles {
         Ok(())
     }
 
+    /// [`stage`](Self::stage) for a CSV that may replace an existing file: refused when the file
+    /// there does not start with the header line of `bytes` (so it is not this kind of sgdor
+    /// output, or one of an older layout), naming it.
+    pub fn stage_csv(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        ensure_same_header(path, bytes)?;
+        self.stage(path, bytes)
+    }
+
     fn create_dirs(&mut self, dir: &Path) -> Result<()> {
         let mut missing: Vec<&Path> =
             dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).collect();
@@ -57,6 +67,21 @@ impl StagedFiles {
             std::fs::create_dir(d).with_context(|| format!("{}: cannot create", d.display()))?;
             self.created.push(d.to_path_buf());
         }
+        Ok(())
+    }
+
+    /// Takes over the files `other` staged (so parallel workers can each stage their own and the
+    /// results be committed together).
+    pub fn absorb(&mut self, mut other: StagedFiles) -> Result<()> {
+        for (tmp, dest) in std::mem::take(&mut other.files) {
+            let key = other.keys.take(&resolved(&dest)).unwrap_or_else(|| resolved(&dest));
+            if !self.keys.insert(key) {
+                let _ = std::fs::remove_file(&tmp);
+                bail!("{}: named as two different outputs", dest.display());
+            }
+            self.files.push((tmp, dest));
+        }
+        self.created.append(&mut other.created);
         Ok(())
     }
 
@@ -100,6 +125,29 @@ pub fn resolved(path: &Path) -> PathBuf {
     }
 }
 
+/// An error when `path` exists and its first line differs from that of `bytes`, the CSV about to
+/// replace it.
+pub fn ensure_same_header(path: &Path, bytes: &[u8]) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    if path.is_dir() {
+        bail!("{}: is a folder, not a file", path.display());
+    }
+    let first_line = |b: &[u8]| b.split(|&c| c == b'\n').next().map(<[u8]>::to_vec).unwrap_or_default();
+    let mut head = vec![0u8; bytes.len().min(64 * 1024)];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    if first_line(&head[..n]) != first_line(bytes) {
+        bail!(
+            "{}: exists and is not this kind of sgdor CSV (its header differs); refusing to overwrite it: delete it or choose another path",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// An error when two output paths name one file.
 pub fn ensure_distinct(a: &Path, b: &Path) -> Result<()> {
     if resolved(a) == resolved(b) {
@@ -133,6 +181,22 @@ mod tests {
         assert_eq!(std::fs::read(&a).unwrap(), b"new");
         assert_eq!(std::fs::read(&b).unwrap(), b"b");
         assert_eq!(std::fs::read_dir(t.path()).unwrap().count(), 2);
+    }
+
+    #[test]
+    fn a_csv_replaces_only_a_file_with_its_header() {
+        let t = tempfile::tempdir().unwrap();
+        let p = t.path().join("e.csv");
+        let mut s = StagedFiles::new();
+        s.stage_csv(&p, b"a,b\n1,2\n").unwrap();
+        s.commit().unwrap();
+        let mut s = StagedFiles::new();
+        s.stage_csv(&p, b"a,b\n3,4\n").unwrap();
+        s.commit().unwrap();
+        std::fs::write(&p, b"my notes\n").unwrap();
+        let e = StagedFiles::new().stage_csv(&p, b"a,b\n3,4\n").unwrap_err().to_string();
+        assert!(e.contains("refusing to overwrite"), "{e}");
+        assert_eq!(std::fs::read(&p).unwrap(), b"my notes\n");
     }
 
     #[test]
