@@ -62,6 +62,9 @@ pub enum Setting {
     Camera,
     /// [`crate::observe::ObserveOptions::segmentation`].
     Segmentation,
+    /// The observation a consumer reads instead of the complete cloud
+    /// ([`crate::rank::eval::EvalOptions::observation`], training's, prediction's).
+    Observation,
 }
 
 impl Setting {
@@ -91,6 +94,7 @@ impl Setting {
             Setting::Views => "views",
             Setting::Camera => "camera",
             Setting::Segmentation => "segmentation",
+            Setting::Observation => "observation",
         }
     }
 }

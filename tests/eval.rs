@@ -15,6 +15,7 @@ fn opts(dir: &Path, rankers: &[&str]) -> EvalOptions {
         rankers: rankers.iter().map(|s| s.to_string()).collect(),
         split: SplitChoice::All,
         variant: LabelVariant::Zbuf,
+        observation: None,
         progress: false,
     }
 }

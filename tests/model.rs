@@ -250,6 +250,7 @@ fn training_folder_rules_and_eval_uses_the_model() {
         rankers: vec![format!("model:{}", full.display())],
         split: sgdor::dataset::SplitChoice::All,
         variant: sgdor::occlusion::LabelVariant::Zbuf,
+        observation: None,
         progress: false,
     })
     .unwrap();
@@ -419,7 +420,7 @@ fn predict_reads_a_robot_ply_without_classes() {
     let m = t.path().join("m");
     Model::new(&test_config(), 0).unwrap().save(&m).unwrap();
     let model = Model::load(&m).unwrap();
-    let g = sgdor::model::predict::predict(&model, &path).unwrap();
+    let g = sgdor::model::predict::predict(&model, &path, None).unwrap();
     assert_eq!(g.nodes.len(), loaded.file.organs.len());
     for f in &g.fruits {
         assert_eq!(f.directions.len(), K);

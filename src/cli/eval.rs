@@ -13,8 +13,8 @@ use std::path::PathBuf;
 pub struct EvalArgs {
     /// Dataset folder.
     dir: PathBuf,
-    /// Ranker: oracle-mass, oracle-exclusive, random[:SEED], nearest, frontal, silhouette,
-    /// csv:PATH (repeatable).
+    /// Ranker: oracle-mass, oracle-exclusive, oracle-mass-observed, oracle-exclusive-observed,
+    /// random[:SEED], nearest, frontal, silhouette[:N], csv:PATH, model:DIR (repeatable).
     #[arg(long = "ranker", required = true)]
     rankers: Vec<String>,
     /// Scenes to evaluate.
@@ -23,6 +23,10 @@ pub struct EvalArgs {
     /// Ground truth.
     #[arg(long, default_value = "zbuf", value_parser = label_variant())]
     variant: LabelVariant,
+    /// Rank on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
+    /// complete cloud; labels stay those of the complete geometry.
+    #[arg(long, value_name = "NAME")]
+    observation: Option<String>,
     /// Metrics CSV, one row per ranker.
     #[arg(long)]
     out: PathBuf,
@@ -39,10 +43,14 @@ impl EvalArgs {
             rankers: self.rankers,
             split: self.split,
             variant: self.variant,
+            observation: self.observation,
             progress: true,
         };
         let r = run_eval(&opts, &self.out, self.per_query.as_deref())?;
         print!("{}", eval_table(&r.rows));
+        if let Some(name) = &opts.observation {
+            eprintln!("{}", r.coverage.summary(name));
+        }
         eprintln!("wrote {}", self.out.display());
         Ok(())
     }

@@ -133,6 +133,7 @@ fn flag(setting: Setting) -> Option<String> {
         Setting::Views => "--views",
         Setting::Camera => "--camera",
         Setting::Segmentation => "--segmentation",
+        Setting::Observation => "--observation",
         Setting::ApproachSpeed | Setting::Standoff | Setting::Clearance => return None,
     };
     Some(f.to_string())

@@ -38,6 +38,10 @@ pub struct TrainArgs {
     /// Continue the run in OUT.
     #[arg(long)]
     resume: bool,
+    /// Train on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
+    /// complete clouds; targets stay those of the complete geometry.
+    #[arg(long, value_name = "NAME")]
+    observation: Option<String>,
 }
 
 impl TrainArgs {
@@ -55,6 +59,7 @@ impl TrainArgs {
         }
         let r = sgdor::train::train(&sgdor::train::TrainOptions {
             dataset: self.dir,
+            observation: self.observation,
             out: self.out.clone(),
             cfg,
             resume: self.resume,
@@ -77,12 +82,17 @@ pub struct PredictArgs {
     /// Output JSON.
     #[arg(long)]
     out: PathBuf,
+    /// Read this observation of the scene folder INPUT (`observed/NAME/cloud.ply`) instead of
+    /// its complete cloud.
+    #[arg(long, value_name = "NAME")]
+    observation: Option<String>,
 }
 
 impl PredictArgs {
     /// Writes the predicted scene graph.
     pub fn run(self) -> Result<()> {
-        let g = sgdor::model::predict::predict_to_file(&self.model, &self.input, &self.out)?;
+        let g =
+            sgdor::model::predict::predict_to_file(&self.model, &self.input, self.observation.as_deref(), &self.out)?;
         eprintln!(
             "wrote {} ({} nodes, {} attachments, {} fruits)",
             self.out.display(),

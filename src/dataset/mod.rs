@@ -15,5 +15,5 @@ pub mod summary;
 pub use config::{GeneratorConfig, load_config_file};
 pub use generate::{GenerateOptions, GenerateReport, generate_dataset};
 pub use manifest::{Manifest, Split, SplitChoice};
-pub use observation::{Observation, load_observation};
+pub use observation::{Observation, ObservedScene, check_observations, load_observation};
 pub use scene_file::{LoadedScene, SceneFile, load_scene, scene_dir_name};

@@ -5,7 +5,7 @@
 //! clusters; an instance made only of shoot points keeps them.
 
 use crate::cloud::PointCloud;
-use crate::dataset::LoadedScene;
+use crate::dataset::{LoadedScene, ObservedScene};
 use crate::graph::Node;
 use crate::graph::nodes::instance_indices;
 use crate::occlusion::{FruitFrame, K, SceneLabels};
@@ -19,23 +19,26 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use std::collections::HashMap;
 
-/// One fruit's occlusion supervision, candidates as node indices.
+/// One fruit's occlusion supervision over query slots: per candidate leaf of the labels (in
+/// their ascending id order) one slot per instance mapped to it, or one empty slot when it has
+/// none. On the complete cloud that is one slot per candidate.
 #[derive(Clone, Debug)]
 pub struct FruitTarget {
-    /// Fruit node index.
+    /// Fruit node index (the fruit's largest instance).
     pub node: usize,
-    /// Fruit id (instance).
+    /// Fruit id (ground-truth organ).
     pub fruit: u32,
     /// The labels' fruit-local frame.
     pub frame: FruitFrame,
-    /// Candidate leaves as node indices, in the labels' (ascending id) order; `None` where the
-    /// candidate has no points in the cloud.
+    /// Per slot its node index; `None` where the candidate has no instance in the cloud.
     pub leaves: Vec<Option<usize>>,
+    /// Per slot the index of its candidate in the labels' list.
+    pub candidate: Vec<usize>,
     /// Union o_ik.
     pub union: [f32; K],
-    /// Potentials per candidate.
+    /// Potentials per slot (its candidate's: every piece of a split leaf carries the leaf's).
     pub potential: Vec<[f32; K]>,
-    /// Masses per candidate.
+    /// Masses per slot (its candidate's).
     pub mass: Vec<[f32; K]>,
 }
 
@@ -105,17 +108,32 @@ pub fn source_from_cloud(index: u32, cloud: &PointCloud, has_classes: bool) -> R
     Ok(SceneSource { index, nodes, points, has_classes, targets: None })
 }
 
-/// Builds a training/evaluation source from a generated scene and its labels (`None`: no
-/// occlusion targets, e.g. for inference).
+/// Builds a training/evaluation source from a generated scene's complete cloud and its labels
+/// (`None`: no occlusion targets, e.g. for inference).
 pub fn source_from_scene(index: u32, loaded: &LoadedScene, labels: Option<&SceneLabels>) -> Result<SceneSource> {
-    let mut src = source_from_cloud(index, &loaded.cloud, true)?;
+    source_from_view(index, loaded, &ObservedScene::complete(&loaded.cloud), labels)
+}
+
+/// Builds a source from the cloud `seen` shows of a generated scene (complete or observed), with
+/// targets from the complete geometry mapped through `seen`'s instance → organ map: a node's
+/// class, offset (true centroid − observed mean) and extent are its organ's; attachments join
+/// every instance of the parent organ with every instance of the child; a labelled fruit is a
+/// query when it has an instance (its largest), with one slot per instance of each candidate.
+pub fn source_from_view(
+    index: u32,
+    loaded: &LoadedScene,
+    seen: &ObservedScene<'_>,
+    labels: Option<&SceneLabels>,
+) -> Result<SceneSource> {
+    let mut src = source_from_cloud(index, &seen.cloud, true)?;
     let organs = &loaded.file.organs;
     let node_of: HashMap<u32, usize> = src.nodes.iter().enumerate().map(|(i, n)| (n.instance, i)).collect();
     let mut class = Vec::with_capacity(src.nodes.len());
     let mut offset = Vec::with_capacity(src.nodes.len());
     let mut extent = Vec::with_capacity(src.nodes.len());
     for n in &src.nodes {
-        let Some(o) = organs.get(n.instance as usize) else {
+        let organ = seen.organ_of(n.instance);
+        let Some(o) = organ.and_then(|o| organs.get(o as usize)) else {
             bail!("instance {} has no organ record in scene.json", n.instance)
         };
         class.push(o.class_id as i64);
@@ -125,24 +143,40 @@ pub fn source_from_scene(index: u32, loaded: &LoadedScene, labels: Option<&Scene
     }
     let mut attach = HashMap::new();
     for a in &loaded.file.attachments {
-        if let (Some(&p), Some(&c)) = (node_of.get(&a.parent), node_of.get(&a.child)) {
-            attach.insert((p, c), a.kind.id() as i64);
-            attach.insert((c, p), a.kind.id() as i64);
+        for (pi, ci) in seen.attachment_pairs(a.parent, a.child) {
+            if let (Some(&p), Some(&c)) = (node_of.get(&pi), node_of.get(&ci)) {
+                attach.insert((p, c), a.kind.id() as i64);
+                attach.insert((c, p), a.kind.id() as i64);
+            }
         }
     }
     let mut fruits = Vec::new();
     if let Some(labels) = labels {
         for f in &labels.fruits {
-            let Some(&node) = node_of.get(&f.fruit) else { continue };
-            fruits.push(FruitTarget {
+            let Some(&node) = seen.main_instance(f.fruit).and_then(|i| node_of.get(&i)) else { continue };
+            let mut t = FruitTarget {
                 node,
                 fruit: f.fruit,
                 frame: f.frame,
-                leaves: f.candidates.iter().map(|c| node_of.get(&c.leaf).copied()).collect(),
+                leaves: Vec::new(),
+                candidate: Vec::new(),
                 union: f.union,
-                potential: f.candidates.iter().map(|c| c.potential).collect(),
-                mass: f.candidates.iter().map(|c| c.mass).collect(),
-            });
+                potential: Vec::new(),
+                mass: Vec::new(),
+            };
+            for (j, c) in f.candidates.iter().enumerate() {
+                let nodes: Vec<usize> =
+                    seen.instances_of(c.leaf).iter().filter_map(|i| node_of.get(i).copied()).collect();
+                let slots: Vec<Option<usize>> =
+                    if nodes.is_empty() { vec![None] } else { nodes.into_iter().map(Some).collect() };
+                for slot in slots {
+                    t.leaves.push(slot);
+                    t.candidate.push(j);
+                    t.potential.push(c.potential);
+                    t.mass.push(c.mass);
+                }
+            }
+            fruits.push(t);
         }
     }
     src.targets = Some(SceneTargets { class, offset, extent, attach, fruits });

@@ -10,6 +10,9 @@ use super::infer::infer;
 use super::input::{SceneSource, source_from_cloud};
 use super::net::{QueryMode, f32s};
 use crate::cloud::ply::read_cloud;
+use crate::dataset::load_observation;
+use crate::dataset::observation::check_observation;
+use crate::error::{Setting, SettingError};
 use crate::occlusion::K;
 use crate::occlusion::frame::DIRECTION_NAMES;
 use crate::plant::OrganClass;
@@ -93,6 +96,9 @@ pub struct SceneGraphOut {
     pub format: &'static str,
     /// Input path.
     pub input: String,
+    /// The observation of the scene folder read, if one was (instances are its instances).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub observation: Option<String>,
     /// Model config preset and variant.
     pub model: String,
     /// Nodes, ascending instance.
@@ -107,23 +113,45 @@ pub struct SceneGraphOut {
 
 const RELATIONS: [&str; 3] = ["stem_leaf", "stem_peduncle", "peduncle_fruit"];
 
-/// Reads INPUT: a generated scene folder (its `cloud.ply`) or a PLY file.
-pub fn read_input(input: &Path) -> Result<SceneSource> {
-    let ply = if input.is_dir() { input.join("cloud.ply") } else { input.to_path_buf() };
-    if !ply.is_file() {
-        bail!("{}: no such scene folder or PLY file", input.display());
-    }
-    let loaded = read_cloud(&ply)?;
-    if loaded.cloud.is_empty() {
-        bail!("{}: the cloud has no points", ply.display());
-    }
+/// Reads INPUT: a generated scene folder (its `cloud.ply`, or with `observation` the cloud of
+/// that observation, `observed/NAME/cloud.ply`) or a PLY file.
+pub fn read_input(input: &Path, observation: Option<&str>) -> Result<SceneSource> {
+    let cloud = match observation {
+        Some(name) => {
+            if !input.is_dir() {
+                return Err(SettingError::new(
+                    Setting::Observation,
+                    format!("`{name}`: {} is not a scene folder (an observation belongs to one)", input.display()),
+                )
+                .into());
+            }
+            check_observation(input, name)?;
+            let obs = load_observation(input, name)?;
+            if obs.cloud.is_empty() {
+                bail!("{}: the observed cloud has no points", obs.dir.display());
+            }
+            obs.cloud
+        }
+        None => {
+            let ply = if input.is_dir() { input.join("cloud.ply") } else { input.to_path_buf() };
+            if !ply.is_file() {
+                bail!("{}: no such scene folder or PLY file", input.display());
+            }
+            let loaded = read_cloud(&ply)?;
+            if loaded.cloud.is_empty() {
+                bail!("{}: the cloud has no points", ply.display());
+            }
+            loaded.cloud
+        }
+    };
     // The network reads only coordinates; a class column is not needed.
-    source_from_cloud(0, &loaded.cloud, false)
+    source_from_cloud(0, &cloud, false)
 }
 
-/// Predicts the scene graph of `input`.
-pub fn predict(model: &Model, input: &Path) -> Result<SceneGraphOut> {
-    let src = Arc::new(read_input(input)?);
+/// Predicts the scene graph of `input` (with `observation`: of that observation of the scene
+/// folder `input`).
+pub fn predict(model: &Model, input: &Path, observation: Option<&str>) -> Result<SceneGraphOut> {
+    let src = Arc::new(read_input(input, observation)?);
     let (batch, out) = infer(model, src.clone(), QueryMode::Predicted)?;
     let (Some(heads), Some(occl)) = (&out.heads, &out.occl) else { bail!("internal: forward stopped early") };
     let unit = model.net.cfg.loss.geom_unit as f32;
@@ -199,6 +227,7 @@ pub fn predict(model: &Model, input: &Path) -> Result<SceneGraphOut> {
     Ok(SceneGraphOut {
         format: "sgdor-graph/1",
         input: input.display().to_string(),
+        observation: observation.map(str::to_string),
         model: format!("{} {}", model.net.cfg.preset, model.net.cfg.variant),
         nodes,
         attachments,
@@ -208,9 +237,9 @@ pub fn predict(model: &Model, input: &Path) -> Result<SceneGraphOut> {
 }
 
 /// Runs [`predict`] and writes the JSON atomically.
-pub fn predict_to_file(model_dir: &Path, input: &Path, out: &Path) -> Result<SceneGraphOut> {
+pub fn predict_to_file(model_dir: &Path, input: &Path, observation: Option<&str>, out: &Path) -> Result<SceneGraphOut> {
     let model = Model::load(model_dir)?;
-    let g = predict(&model, input)?;
+    let g = predict(&model, input, observation)?;
     write_atomic(out, format!("{}\n", serde_json::to_string_pretty(&g)?).as_bytes())?;
     Ok(g)
 }

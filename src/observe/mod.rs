@@ -28,7 +28,7 @@ pub use camera::{CameraPreset, CameraSet, Intrinsics, Sensor, View, ViewSource};
 pub use noise::NoiseConfig;
 pub use run::{
     ObservationMapping, ObservationSummary, ObserveOptions, ObserveReport, ObserveSettings, SceneObservation,
-    observe_dataset, observe_scene,
+    observe_dataset, observe_dataset_with, observe_scene,
 };
 pub use segment::{NoisyRates, Segmentation};
 pub use views::ViewSet;

@@ -368,15 +368,22 @@ pub fn observation_dir(scene_dir: &Path, name: &str) -> PathBuf {
 /// Resolves and validates every option (nothing is written): the settings and the dataset's
 /// scene count.
 pub fn resolve(opts: &ObserveOptions) -> Result<(ObserveSettings, u32)> {
+    resolve_with(opts, None)
+}
+
+/// As [`resolve`], with the noise and segmentation rates `given` (a sweep's `[observe]` section)
+/// instead of those of `opts.config`.
+pub fn resolve_with(opts: &ObserveOptions, given: Option<&ObserveConfig>) -> Result<(ObserveSettings, u32)> {
     let camera: CameraPreset =
         opts.camera.parse().map_err(|e: anyhow::Error| SettingError::new(Setting::Camera, e.to_string()))?;
     check_name(&opts.name)?;
-    let config = match &opts.config {
-        Some(p) => {
+    let config = match (given, &opts.config) {
+        (Some(c), _) => c.clone(),
+        (None, Some(p)) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             ObserveConfig::parse(&text, &p.display().to_string())?
         }
-        None => ObserveConfig::default(),
+        (None, None) => ObserveConfig::default(),
     };
     let segmentation = Segmentation::parse(&opts.segmentation, config.segmentation.clone())?;
     let views = ViewSet::from_arg(&opts.views)?.resolved(camera);
@@ -455,7 +462,12 @@ fn observe_scene_dir(
 
 /// `sgdor observe`: observes every scene of the dataset in parallel (resumable, deterministic).
 pub fn observe_dataset(opts: &ObserveOptions) -> Result<ObserveReport> {
-    let (settings, scenes) = resolve(opts)?;
+    observe_dataset_with(opts, None)
+}
+
+/// As [`observe_dataset`], with the noise and segmentation rates `given` (see [`resolve_with`]).
+pub fn observe_dataset_with(opts: &ObserveOptions, given: Option<&ObserveConfig>) -> Result<ObserveReport> {
+    let (settings, scenes) = resolve_with(opts, given)?;
     let settings_json = serde_json::to_vec_pretty(&settings)?;
     let scenes_dir = opts.dir.join("scenes");
     let dirs: Vec<(PathBuf, PathBuf)> = (0..scenes)

@@ -32,10 +32,11 @@ impl Ranker for RandomRanker {
     }
 }
 
-fn observed(input: &SceneInput<'_>, instance: u32) -> Result<(Vec3, Vec3)> {
+/// The observed fruit's node: its centroid and extent.
+fn fruit_geometry(input: &SceneInput<'_>, fruit: u32) -> Result<(Vec3, Vec3)> {
     let n = input
-        .node(instance)
-        .with_context(|| format!("scene {}: organ {instance} has no points in cloud.ply", input.index))?;
+        .fruit_node(fruit)
+        .with_context(|| format!("scene {}: fruit {fruit} has no points in the cloud seen", input.index))?;
     Ok((n.centroid, n.extent))
 }
 
@@ -49,12 +50,8 @@ impl Ranker for NearestRanker {
 
     /// The same scores along every direction.
     fn rank_query(&self, input: &SceneInput<'_>, f: &FruitLabels, _k: usize) -> Result<Ranking> {
-        let (cf, _) = observed(input, f.fruit)?;
-        let scores: Vec<f64> = f
-            .candidates
-            .iter()
-            .map(|c| observed(input, c.leaf).map(|(cl, _)| -((cl - cf).length() as f64)))
-            .collect::<Result<_>>()?;
+        let (cf, _) = fruit_geometry(input, f.fruit)?;
+        let scores = input.candidate_scores(f, |n| -((n.centroid - cf).length() as f64));
         Ok(Ranking { scores, union: None })
     }
 }
@@ -77,19 +74,19 @@ impl Ranker for FrontalRanker {
 
     fn rank_query(&self, input: &SceneInput<'_>, f: &FruitLabels, k: usize) -> Result<Ranking> {
         let d = f.frame.direction(k);
-        let (cf, ef) = observed(input, f.fruit)?;
+        let (cf, ef) = fruit_geometry(input, f.fruit)?;
         let rf = 0.5 * ef.max_element();
         let mut miss = 1.0f64;
-        let mut scores = Vec::with_capacity(f.candidates.len());
-        for c in &f.candidates {
-            let (cl, el) = observed(input, c.leaf)?;
-            let delta = cl - cf;
+        // Every instance of every candidate counts once in the union; a candidate scores its
+        // best instance.
+        let scores = input.candidate_scores(f, |n| {
+            let delta = n.centroid - cf;
             let depth = delta.dot(d);
             let lateral = (delta - d * depth).length();
-            let overlap = if depth > 0.0 { disc_overlap(lateral, rf, 0.5 * el.max_element()) } else { 0.0 };
+            let overlap = if depth > 0.0 { disc_overlap(lateral, rf, 0.5 * n.extent.max_element()) } else { 0.0 };
             miss *= 1.0 - overlap as f64;
-            scores.push(overlap as f64);
-        }
+            overlap as f64
+        });
         Ok(Ranking { scores, union: Some(1.0 - miss) })
     }
 }

@@ -3,14 +3,14 @@
 use super::{GraphScores, Ranker, Ranking, SceneInput, parse_ranker};
 use crate::dataset::manifest::read_manifest;
 use crate::dataset::scene_file::read_labels;
-use crate::dataset::{SplitChoice, load_scene, scene_dir_name};
+use crate::dataset::{ObservedScene, SplitChoice, check_observations, load_scene, scene_dir_name};
 use crate::error::{Setting, SettingError};
 use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
 use crate::metrics::{
     RankedCandidate, RankingSummary, edge_exist_f1, evaluate_query, mae_vec3, mass_at_k, occl_dir_f1, predicted_order,
     union_mae,
 };
-use crate::occlusion::{FruitLabels, K, LabelVariant};
+use crate::occlusion::{FruitLabels, K, LabelVariant, SceneLabels};
 use crate::util::csv_fields;
 use crate::util::csv_rows::to_csv;
 use crate::util::text_table::{Align, TextTable};
@@ -213,8 +213,82 @@ pub struct EvalOptions {
     pub split: SplitChoice,
     /// Ground truth to score against.
     pub variant: LabelVariant,
+    /// The observation the rankers see (`scenes/NNNNN/observed/NAME/`); `None`: the complete
+    /// cloud. Labels stay those of the complete geometry.
+    pub observation: Option<String>,
     /// Show a progress bar.
     pub progress: bool,
+}
+
+/// How much of the labels' queries the cloud seen shows, over the evaluated scenes (the same for
+/// every ranker). A labelled fruit without an instance in the cloud is no query: its pairs are
+/// excluded (and counted here); a candidate leaf without one ranks last.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Coverage {
+    /// Labelled fruits.
+    pub fruits: usize,
+    /// Of them, with an instance in the cloud seen (the queried fruits).
+    pub fruits_seen: usize,
+    /// Fruit-direction pairs of the fruits not seen (excluded).
+    pub pairs_excluded: usize,
+    /// Of them, ranking queries (Σ mass > 0).
+    pub queries_excluded: usize,
+    /// Candidate leaves of the queried fruits (fruit-leaf pairs).
+    pub candidates: usize,
+    /// Of them, with at least one instance in the cloud seen.
+    pub candidates_seen: usize,
+    /// Of them, with several instances (a leaf split by a noisy segmentation).
+    pub candidates_split: usize,
+}
+
+impl Coverage {
+    fn add(&mut self, o: &Coverage) {
+        self.fruits += o.fruits;
+        self.fruits_seen += o.fruits_seen;
+        self.pairs_excluded += o.pairs_excluded;
+        self.queries_excluded += o.queries_excluded;
+        self.candidates += o.candidates;
+        self.candidates_seen += o.candidates_seen;
+        self.candidates_split += o.candidates_split;
+    }
+
+    /// One line for the terminal.
+    pub fn summary(&self, observation: &str) -> String {
+        format!(
+            "observation `{observation}`: {} of {} labelled fruits seen ({} fruit-direction pairs, {} ranking queries excluded); {} of {} candidate leaves of the seen fruits observed ({} split)",
+            self.fruits_seen,
+            self.fruits,
+            self.pairs_excluded,
+            self.queries_excluded,
+            self.candidates_seen,
+            self.candidates,
+            self.candidates_split
+        )
+    }
+}
+
+/// The labels restricted to the fruits `seen` shows (the queries), and what that leaves out.
+pub fn seen_queries(labels: &SceneLabels, seen: &ObservedScene<'_>) -> (SceneLabels, Coverage) {
+    let mut c = Coverage { fruits: labels.fruits.len(), ..Default::default() };
+    let mut kept = labels.clone();
+    kept.fruits.retain(|f| {
+        if seen.main_instance(f.fruit).is_some() {
+            c.fruits_seen += 1;
+            c.candidates += f.candidates.len();
+            for l in &f.candidates {
+                let n = seen.instances_of(l.leaf).len();
+                c.candidates_seen += (n > 0) as usize;
+                c.candidates_split += (n > 1) as usize;
+            }
+            true
+        } else {
+            c.pairs_excluded += K;
+            c.queries_excluded +=
+                (0..K).filter(|&k| f.candidates.iter().map(|l| l.mass[k] as f64).sum::<f64>() > 0.0).count();
+            false
+        }
+    });
+    (kept, c)
 }
 
 /// Results of an evaluation: metrics rows and, per ranker, its query results.
@@ -223,6 +297,8 @@ pub struct EvalOutput {
     pub rows: Vec<EvalRow>,
     /// Per ranker (same order), every query result in (scene, fruit, direction) order.
     pub queries: Vec<Vec<QueryResult>>,
+    /// What the cloud seen shows of the labels' queries.
+    pub coverage: Coverage,
 }
 
 /// Runs every ranker on every scene of the split. Nothing is written.
@@ -245,16 +321,28 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
     if scenes.is_empty() {
         bail!("{}: the {:?} split is empty", opts.dir.display(), opts.split);
     }
+    if let Some(name) = &opts.observation {
+        check_observations(&opts.dir, &scenes, name)?;
+    }
     let bar = if opts.progress { ProgressBar::new(scenes.len() as u64) } else { ProgressBar::hidden() };
-    let per_scene: Vec<Vec<(Vec<QueryResult>, Option<GraphScores>)>> = scenes
+    type SceneResults = (Vec<(Vec<QueryResult>, Option<GraphScores>)>, Coverage);
+    let per_scene: Vec<SceneResults> = scenes
         .par_iter()
         .map(|&index| {
             let dir = opts.dir.join("scenes").join(scene_dir_name(index));
             let loaded = load_scene(&dir)?;
-            let labels = read_labels(&dir, &loaded.file, opts.variant)?;
-            let nodes = nodes_from_cloud(&loaded.cloud, &ground_truth_class);
-            let input = SceneInput { index, loaded: &loaded, labels: &labels, nodes: &nodes };
+            let all_labels = read_labels(&dir, &loaded.file, opts.variant)?;
+            let seen = ObservedScene::load(&dir, &loaded.cloud, opts.observation.as_deref())?;
+            let (labels, coverage) = seen_queries(&all_labels, &seen);
+            let nodes = nodes_from_cloud(&seen.cloud, &ground_truth_class);
             let mut out = Vec::with_capacity(rankers.len());
+            if nodes.is_empty() {
+                // Nothing seen (e.g. a query-view observation of a scene without queries).
+                out.resize_with(rankers.len(), || (Vec::new(), None));
+                bar.inc(1);
+                return Ok((out, coverage));
+            }
+            let input = SceneInput { index, loaded: &loaded, labels: &labels, seen: &seen, nodes: &nodes };
             for r in rankers {
                 let (ranking, graph) = r.rank_scene_graph(&input).with_context(|| format!("ranker {}", r.name()))?;
                 let mut qs = Vec::new();
@@ -269,19 +357,31 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
                                 f.candidates.len()
                             );
                         }
-                        qs.push(QueryResult::new(index, f, k, rk));
+                        if r.sees_only_the_cloud() && f.candidates.iter().any(|c| !input.observed(c.leaf)) {
+                            let mut held = rk.clone();
+                            for (s, c) in held.scores.iter_mut().zip(&f.candidates) {
+                                if !input.observed(c.leaf) {
+                                    *s = f64::NAN;
+                                }
+                            }
+                            qs.push(QueryResult::new(index, f, k, &held));
+                        } else {
+                            qs.push(QueryResult::new(index, f, k, rk));
+                        }
                     }
                 }
                 out.push((qs, graph));
             }
             bar.inc(1);
-            Ok(out)
+            Ok((out, coverage))
         })
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
     let mut queries: Vec<Vec<QueryResult>> = vec![Vec::new(); rankers.len()];
     let mut graphs: Vec<Vec<GraphScores>> = vec![Vec::new(); rankers.len()];
-    for scene in per_scene {
+    let mut coverage = Coverage::default();
+    for (scene, c) in per_scene {
+        coverage.add(&c);
         for (i, (qs, g)) in scene.into_iter().enumerate() {
             queries[i].extend(qs);
             graphs[i].extend(g);
@@ -297,7 +397,7 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
             add_graph_metrics(row, g)?;
         }
     }
-    Ok(EvalOutput { rows, queries })
+    Ok(EvalOutput { rows, queries, coverage })
 }
 
 /// The eval CSV: one row per ranker.
@@ -320,7 +420,8 @@ pub struct PerQueryRow {
     pub ranker: String,
     /// Candidate leaves.
     pub candidates: usize,
-    /// Candidate leaves in the ranker's order.
+    /// Candidate leaves in the ranker's order; unranked ones (NaN: unobserved) are left out, so
+    /// that read back as a `csv:` ranker they rank last again.
     #[serde(with = "csv_fields::ids")]
     pub leaves: Vec<u32>,
     /// Their scores.
@@ -355,8 +456,8 @@ impl PerQueryRow {
             direction: q.direction,
             ranker: ranker.to_string(),
             candidates: q.candidates.len(),
-            leaves: q.ranked.iter().map(|(l, _)| *l).collect(),
-            scores: q.ranked.iter().map(|(_, s)| *s).collect(),
+            leaves: q.ranked.iter().filter(|(_, s)| !s.is_nan()).map(|(l, _)| *l).collect(),
+            scores: q.ranked.iter().filter(|(_, s)| !s.is_nan()).map(|(_, s)| *s).collect(),
             union: q.union_pred,
             union_true: q.union_true,
             ndcg3: m.as_ref().map(|m| m.ndcg3),

@@ -13,29 +13,61 @@ pub mod model_ranker;
 pub mod oracle;
 pub mod silhouette;
 
-use crate::dataset::LoadedScene;
+use crate::dataset::{LoadedScene, ObservedScene};
 use crate::error::{Setting, SettingError};
 use crate::graph::Node;
 use crate::occlusion::{FruitLabels, K, SceneLabels};
 use anyhow::{Context, Result};
 
 /// What a ranker sees of one scene.
+///
+/// The queries are the labels' (fruit, direction) pairs whose fruit has an instance in the cloud
+/// the rankers see; a query's candidates are the labels' candidate leaves. A ranker reads the
+/// cloud of `seen` (the complete `cloud.ply`, or an observation), scores its instances, and
+/// reports per candidate leaf the best score among the instances mapped to it
+/// ([`SceneInput::candidate_scores`]); a candidate without an instance is unobserved and scores
+/// NaN (it ranks last). Only the oracles read the labels' values.
 pub struct SceneInput<'a> {
     /// Scene index in its dataset.
     pub index: u32,
-    /// The scene as read from disk (meshes, cloud, records).
+    /// The scene as read from disk (meshes, complete cloud, records). Rankers other than the
+    /// oracles and `csv:` (which checks the ids it names) must not read it: they see `seen`.
     pub loaded: &'a LoadedScene,
-    /// Labels of the variant being evaluated: they fix the candidate leaves of every fruit, and
-    /// only the oracles read their values.
+    /// Labels of the variant being evaluated, restricted to the fruits `seen` shows: they fix the
+    /// queries and the candidate leaves of every fruit, and only the oracles read their values.
     pub labels: &'a SceneLabels,
-    /// Observed instance nodes (from the cloud), ascending instance id.
+    /// The cloud the rankers see and, for scoring, its instances' ground-truth organs.
+    pub seen: &'a ObservedScene<'a>,
+    /// Instance nodes of `seen.cloud`, ascending instance id.
     pub nodes: &'a [Node],
 }
 
 impl SceneInput<'_> {
-    /// The observed node of `instance`.
+    /// The node of `instance` in the cloud seen.
     pub fn node(&self, instance: u32) -> Option<&Node> {
         self.nodes.binary_search_by_key(&instance, |n| n.instance).ok().map(|i| &self.nodes[i])
+    }
+
+    /// The node standing for queried fruit `fruit` (its largest instance), if it was observed.
+    pub fn fruit_node(&self, fruit: u32) -> Option<&Node> {
+        self.seen.main_instance(fruit).and_then(|i| self.node(i))
+    }
+
+    /// The nodes of the instances mapped to ground-truth organ `organ` (none: unobserved).
+    pub fn organ_nodes(&self, organ: u32) -> impl Iterator<Item = &Node> {
+        self.seen.instances_of(organ).iter().filter_map(|&i| self.node(i))
+    }
+
+    /// Scores of `f`'s candidates from scores of instance nodes: per candidate the best score of
+    /// the instances mapped to it (an instance ranking read as a leaf ranking: a leaf ranks where
+    /// its first instance does), NaN when it has none.
+    pub fn candidate_scores(&self, f: &FruitLabels, mut score: impl FnMut(&Node) -> f64) -> Vec<f64> {
+        f.candidates.iter().map(|c| self.organ_nodes(c.leaf).map(&mut score).fold(f64::NAN, f64::max)).collect()
+    }
+
+    /// Whether candidate leaf `leaf` has an instance in the cloud seen.
+    pub fn observed(&self, leaf: u32) -> bool {
+        !self.seen.instances_of(leaf).is_empty()
     }
 }
 
@@ -91,6 +123,12 @@ pub trait Ranker: Send + Sync {
     fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
         Ok((self.rank_scene(input)?, None))
     }
+    /// Whether the ranker is held to what the cloud shows: then the evaluation ranks every
+    /// unobserved candidate last (NaN) whatever the ranker scored it. Only the full oracles,
+    /// upper bounds on the labels themselves, are not.
+    fn sees_only_the_cloud(&self) -> bool {
+        true
+    }
     /// Checks the ranker against the dataset before any work (e.g. a CSV naming scenes that do
     /// not exist). `scenes` is the dataset's scene count.
     fn check(&self, _scenes: u32) -> Result<()> {
@@ -113,7 +151,16 @@ pub fn rank_each_query<R: Ranker + ?Sized>(ranker: &R, input: &SceneInput<'_>) -
 }
 
 /// Names of the built-in rankers (besides `csv:PATH`).
-pub const RANKER_NAMES: [&str; 6] = ["oracle-mass", "oracle-exclusive", "random", "nearest", "frontal", "silhouette"];
+pub const RANKER_NAMES: [&str; 8] = [
+    "oracle-mass",
+    "oracle-exclusive",
+    "oracle-mass-observed",
+    "oracle-exclusive-observed",
+    "random",
+    "nearest",
+    "frontal",
+    "silhouette",
+];
 
 /// Builds a ranker from its name: one of [`RANKER_NAMES`], `random:SEED`, `silhouette:N`
 /// (N points per instance), `csv:PATH`, or `model:PATH` (a trained checkpoint folder; needs the
@@ -146,10 +193,16 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
         return Ok(Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: Some(n) }));
     }
     Ok(match name {
-        "oracle-mass" => Box::new(oracle::OracleRanker { name: name.to_string(), by: oracle::OracleLabel::Mass }),
-        "oracle-exclusive" => {
-            Box::new(oracle::OracleRanker { name: name.to_string(), by: oracle::OracleLabel::Exclusive })
-        }
+        "oracle-mass" | "oracle-mass-observed" => Box::new(oracle::OracleRanker {
+            name: name.to_string(),
+            by: oracle::OracleLabel::Mass,
+            observed_only: name.ends_with("-observed"),
+        }),
+        "oracle-exclusive" | "oracle-exclusive-observed" => Box::new(oracle::OracleRanker {
+            name: name.to_string(),
+            by: oracle::OracleLabel::Exclusive,
+            observed_only: name.ends_with("-observed"),
+        }),
         "random" => Box::new(baseline::RandomRanker { name: name.to_string(), seed: 0 }),
         "nearest" => Box::new(baseline::NearestRanker),
         "frontal" => Box::new(baseline::FrontalRanker),

@@ -2,13 +2,15 @@
 //! along every direction (rank logits r̂), with its union estimate û, and reporting graph-level
 //! predictions (edge existence, offsets, extents) for Edge Exist F1 and MAE Δc / Δe.
 //!
-//! Fruits and candidates come from the labels (they define the queries); fruit-local frames come
-//! from the network's own predicted classes and geometry.
+//! The network runs on the cloud seen (complete or observed: its predicted classes, offsets and
+//! frames); fruits and candidates come from the labels (they define the queries), each candidate
+//! scored by its best instance. Offsets and extents are scored against the complete geometry of
+//! each instance's organ.
 
 use super::{GraphScores, Ranker, Ranking, SceneInput, SceneRanking};
 use crate::model::checkpoint::Model;
 use crate::model::infer::infer;
-use crate::model::input::source_from_scene;
+use crate::model::input::source_from_view;
 use crate::model::net::{Output, PreparedBatch, QueryMode, f32s};
 use crate::occlusion::{K, SceneLabels};
 use anyhow::{Result, bail};
@@ -46,18 +48,21 @@ pub fn scene_results(
     for f in &labels.fruits {
         let qi = out.queries[0].iter().position(|q| q.target.map(|ti| t.fruits[ti].fruit) == Some(f.fruit));
         let per_k: [Ranking; K] = std::array::from_fn(|k| match qi {
-            Some(qi) => Ranking {
-                scores: (0..f.candidates.len())
-                    .map(|j| {
-                        if out.queries[0][qi].leaves[j].is_some() {
-                            rank[(qi * K + k) * l + j] as f64
-                        } else {
-                            f64::NAN
-                        }
-                    })
-                    .collect(),
-                union: Some(union[qi * K + k] as f64),
-            },
+            Some(qi) => {
+                // A candidate scores its best slot (instance); one without an instance is NaN.
+                let q = &out.queries[0][qi];
+                let ft = q.target.map(|ti| &t.fruits[ti]);
+                let mut scores = vec![f64::NAN; f.candidates.len()];
+                for (slot, leaf) in q.leaves.iter().enumerate() {
+                    let j = ft.and_then(|ft| ft.candidate.get(slot).copied()).unwrap_or(slot);
+                    if leaf.is_some()
+                        && let Some(s) = scores.get_mut(j)
+                    {
+                        *s = s.max(rank[(qi * K + k) * l + slot] as f64);
+                    }
+                }
+                Ranking { scores, union: Some(union[qi * K + k] as f64) }
+            }
             // A labelled fruit with no points: nothing to rank from.
             None => Ranking { scores: vec![f64::NAN; f.candidates.len()], union: Some(0.0) },
         });
@@ -89,7 +94,7 @@ impl Ranker for ModelRanker {
     }
 
     fn rank_scene_graph(&self, input: &SceneInput<'_>) -> Result<(SceneRanking, Option<GraphScores>)> {
-        let src = Arc::new(source_from_scene(input.index, input.loaded, Some(input.labels))?);
+        let src = Arc::new(source_from_view(input.index, input.loaded, input.seen, Some(input.labels))?);
         let model = self.model.lock().map_err(|_| anyhow::anyhow!("model lock poisoned"))?;
         let (batch, out) = infer(&model, src, QueryMode::LabelsPredictedFrames)?;
         let (r, g) = scene_results(&model, input.labels, &batch, &out)?;

@@ -1,4 +1,9 @@
 //! The oracles: rank by the ground-truth labels themselves (upper bounds for every other ranker).
+//!
+//! `oracle-mass` and `oracle-exclusive` rank every candidate, seen or not: the bound of the
+//! metric itself. `oracle-mass-observed` and `oracle-exclusive-observed` rank only the candidates
+//! the cloud shows (the others rank last): the bound of any ranker that sees the same cloud. On
+//! the complete cloud the two agree wherever every candidate has points.
 
 use super::{Ranker, Ranking, SceneInput};
 use crate::occlusion::{FruitLabels, LeafLabels};
@@ -19,11 +24,17 @@ pub struct OracleRanker {
     pub name: String,
     /// Label used.
     pub by: OracleLabel,
+    /// Held to the cloud seen (`-observed`): unobserved candidates rank last.
+    pub observed_only: bool,
 }
 
 impl Ranker for OracleRanker {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn sees_only_the_cloud(&self) -> bool {
+        self.observed_only
     }
 
     fn rank_query(&self, _input: &SceneInput<'_>, f: &FruitLabels, k: usize) -> Result<Ranking> {

@@ -2,7 +2,8 @@
 //! fruit are projected onto the view plane and scored by the fraction of the fruit's projected
 //! disc they cover; the union estimate is the covered fraction of the disc by all leaves.
 //!
-//! It differs from the labels in what a robot cannot know: the fruit is a disc fitted to its
+//! It reads the cloud seen (complete or observed): leaf instances' points, and the queried
+//! fruit's largest instance. It differs from the labels in what a robot cannot know: the fruit is a disc fitted to its
 //! projected points (radius = 95th percentile of their distances from the projected centroid),
 //! and "in front" means nearer the viewer than the fruit's centroid, not than its surface.
 
@@ -42,16 +43,28 @@ fn splat(a: f32, b: f32, r: f32, out: &mut impl FnMut(i32, i32)) {
 }
 
 struct ScenePoints {
-    /// Points of every leaf, with the leaf id and its splat radius in pixels.
+    /// Points of every leaf instance, with the instance id and its splat radius in pixels.
     leaves: Vec<(u32, Vec3, f32)>,
-    /// Points per fruit id.
+    /// Points per fruit instance.
     fruits: HashMap<u32, Vec<Vec3>>,
 }
 
-fn rank_fruit(sp: &ScenePoints, f: &FruitLabels, s: f32) -> Result<[Ranking; K]> {
-    let pts = sp.fruits.get(&f.fruit).with_context(|| format!("fruit {} has no points in cloud.ply", f.fruit))?;
+fn rank_fruit(sp: &ScenePoints, input: &SceneInput<'_>, f: &FruitLabels, s: f32) -> Result<[Ranking; K]> {
+    let pts = input
+        .seen
+        .main_instance(f.fruit)
+        .and_then(|i| sp.fruits.get(&i))
+        .with_context(|| format!("fruit {} has no points in the cloud seen", f.fruit))?;
     let centroid = pts.iter().copied().fold(Vec3::ZERO, |a, p| a + p) / pts.len() as f32;
-    let cand_index: HashMap<u32, usize> = f.candidates.iter().enumerate().map(|(i, c)| (c.leaf, i)).collect();
+    // One coverage slot per instance of a candidate; a candidate scores its best slot.
+    let mut slot_candidate: Vec<usize> = Vec::new();
+    let mut cand_index: HashMap<u32, usize> = HashMap::new();
+    for (i, c) in f.candidates.iter().enumerate() {
+        for &inst in input.seen.instances_of(c.leaf) {
+            cand_index.insert(inst, slot_candidate.len());
+            slot_candidate.push(i);
+        }
+    }
     let rankings: Vec<Ranking> = (0..K)
         .map(|k| {
             let d = f.frame.direction(k);
@@ -70,7 +83,7 @@ fn rank_fruit(sp: &ScenePoints, f: &FruitLabels, s: f32) -> Result<[Ranking; K]>
             splat(0.0, 0.0, r, &mut |x, y| {
                 disc.insert((x, y));
             });
-            let mut per_leaf: Vec<HashSet<(i32, i32)>> = vec![HashSet::new(); f.candidates.len()];
+            let mut per_leaf: Vec<HashSet<(i32, i32)>> = vec![HashSet::new(); slot_candidate.len()];
             let mut any = HashSet::new();
             let reach = r + 1.0;
             for &(leaf, p, splat_r) in &sp.leaves {
@@ -92,7 +105,12 @@ fn rank_fruit(sp: &ScenePoints, f: &FruitLabels, s: f32) -> Result<[Ranking; K]>
                 });
             }
             let n = disc.len().max(1) as f64;
-            Ranking { scores: per_leaf.iter().map(|c| c.len() as f64 / n).collect(), union: Some(any.len() as f64 / n) }
+            let mut scores = vec![f64::NAN; f.candidates.len()];
+            for (slot, covered) in per_leaf.iter().enumerate() {
+                let c = &mut scores[slot_candidate[slot]];
+                *c = c.max(covered.len() as f64 / n);
+            }
+            Ranking { scores, union: Some(any.len() as f64 / n) }
         })
         .collect();
     rankings.try_into().map_err(|_| anyhow::anyhow!("internal: direction count"))
@@ -104,7 +122,7 @@ impl Ranker for SilhouetteRanker {
     }
 
     fn rank_scene(&self, input: &SceneInput<'_>) -> Result<SceneRanking> {
-        let cloud = &input.loaded.cloud;
+        let cloud: &crate::cloud::PointCloud = &input.seen.cloud;
         let mut sp = ScenePoints { leaves: Vec::new(), fruits: HashMap::new() };
         for (inst, all) in instance_indices(cloud) {
             let idx: Vec<usize> = match self.points_per_instance {
@@ -123,6 +141,6 @@ impl Ranker for SilhouetteRanker {
             }
         }
         let s = input.labels.voxel_size;
-        input.labels.fruits.par_iter().map(|f| rank_fruit(&sp, f, s)).collect()
+        input.labels.fruits.par_iter().map(|f| rank_fruit(&sp, input, f, s)).collect()
     }
 }

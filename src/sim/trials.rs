@@ -373,7 +373,8 @@ fn prepare_scene(
     let sim = SimScene::build(&loaded.scene, robot, &opts.physics).with_context(ctx)?;
     let renderer = Renderer::new(&sim, robot, cloud_cfg);
     let nodes = nodes_from_cloud(&loaded.cloud, &ground_truth_class);
-    let input = SceneInput { index, loaded: &loaded, labels: &labels, nodes: &nodes };
+    let seen = crate::dataset::ObservedScene::complete(&loaded.cloud);
+    let input = SceneInput { index, loaded: &loaded, labels: &labels, seen: &seen, nodes: &nodes };
     let rankings: Vec<_> = rankers
         .iter()
         .map(|r| r.rank_scene(&input).with_context(|| format!("ranker {}", r.name())))

@@ -143,11 +143,17 @@ fn identity(s: &Scenario) -> Result<String> {
 
 /// Trains (or resumes training) the cell's model and loads it as the ranker `model:cell`.
 #[cfg(feature = "learn")]
-fn train_cell_model(s: &Scenario, ds: &Path, out: &Path) -> Result<Box<dyn crate::rank::Ranker>> {
+fn train_cell_model(
+    s: &Scenario,
+    ds: &Path,
+    observation: Option<String>,
+    out: &Path,
+) -> Result<Box<dyn crate::rank::Ranker>> {
     let cfg = s.train.model_config()?;
     let resume = out.join(crate::train::STATE_FILE).is_file();
     crate::train::train(&crate::train::TrainOptions {
         dataset: ds.to_path_buf(),
+        observation,
         out: out.to_path_buf(),
         cfg,
         resume,
@@ -158,11 +164,17 @@ fn train_cell_model(s: &Scenario, ds: &Path, out: &Path) -> Result<Box<dyn crate
 }
 
 #[cfg(not(feature = "learn"))]
-fn train_cell_model(_s: &Scenario, _ds: &Path, _out: &Path) -> Result<Box<dyn crate::rank::Ranker>> {
+fn train_cell_model(
+    _s: &Scenario,
+    _ds: &Path,
+    _observation: Option<String>,
+    _out: &Path,
+) -> Result<Box<dyn crate::rank::Ranker>> {
     bail!("this build has no `learn` feature (libtorch); rebuild with default features")
 }
 
-/// Generates, labels and evaluates one cell; writes its CSVs, then `cell.json` last.
+/// Generates, labels, observes (with `[observe]`) and evaluates one cell; writes its CSVs, then
+/// `cell.json` last.
 fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
     let s = &cell.scenario;
     let dir = cell_dir(out, cell.index);
@@ -180,6 +192,15 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         progress: false,
     };
     generate_dataset(&generate).with_context(|| format!("cell {}", cell.index))?;
+    let observation = match &s.observe {
+        Some(o) => {
+            let (opts, config) = o.options(ds.clone());
+            crate::observe::observe_dataset_with(&opts, Some(&config))
+                .with_context(|| format!("cell {}: observing", cell.index))?;
+            Some(o.name.clone())
+        }
+        None => None,
+    };
     let variants: Vec<LabelVariant> = s.variants.iter().map(|v| v.parse()).collect::<Result<_, _>>()?;
     let split: SplitChoice = s.eval.split.parse()?;
     let prefix = cell_values(cell);
@@ -187,7 +208,8 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         s.rankers.iter().map(|n| crate::rank::parse_ranker(n)).collect::<Result<_, _>>()?;
     if s.train.enabled {
         rankers.push(
-            train_cell_model(s, &ds, &dir.join("model")).with_context(|| format!("cell {}: training", cell.index))?,
+            train_cell_model(s, &ds, observation.clone(), &dir.join("model"))
+                .with_context(|| format!("cell {}: training", cell.index))?,
         );
     }
     let mut eval_w = RowWriter::<EvalRow>::headerless(prefix.len());
@@ -197,7 +219,14 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
             label_dataset(&ds, v, false).with_context(|| format!("cell {}", cell.index))?;
         }
         let r = evaluate_rankers(
-            &EvalOptions { dir: ds.clone(), rankers: Vec::new(), split, variant: v, progress: false },
+            &EvalOptions {
+                dir: ds.clone(),
+                rankers: Vec::new(),
+                split,
+                variant: v,
+                observation: observation.clone(),
+                progress: false,
+            },
             &rankers,
         )
         .with_context(|| format!("cell {}", cell.index))?;

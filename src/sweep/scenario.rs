@@ -127,6 +127,87 @@ impl Default for TrainSettings {
     }
 }
 
+/// Observing each cell's dataset (`[observe]`, as `sgdor observe` does): the cell's rankers, and
+/// the model it trains, then see this observation instead of the complete clouds (labels stay
+/// those of the complete geometry). Every key is sweepable, e.g. `"observe.segmentation" =
+/// ["gt", "noisy"]`. The push benchmark still runs on the complete scenes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveSection {
+    /// Observation name (the folder `scenes/NNNNN/observed/NAME/` of the cell's dataset).
+    pub name: String,
+    /// View set: `aisle`, `aisle-both`, `query` or a view-file path.
+    pub views: String,
+    /// Camera preset: `d405` or `d435`.
+    pub camera: String,
+    /// Instance segmentation: `gt` or `noisy`.
+    pub segmentation: String,
+    /// Depth measurement (`[observe.noise]`, the `[noise]` table of `sgdor observe --config`).
+    pub noise: crate::observe::NoiseConfig,
+    /// Rates of the noisy segmentation (`[observe.rates]`, the `[segmentation]` table there).
+    pub rates: crate::observe::NoisyRates,
+}
+
+impl Default for ObserveSection {
+    fn default() -> Self {
+        Self {
+            name: "cell".into(),
+            views: "aisle".into(),
+            camera: "d405".into(),
+            segmentation: "gt".into(),
+            noise: Default::default(),
+            rates: Default::default(),
+        }
+    }
+}
+
+impl ObserveSection {
+    /// The `sgdor observe` options for a dataset folder, and the noise and rates they run with.
+    pub fn options(
+        &self,
+        dir: std::path::PathBuf,
+    ) -> (crate::observe::ObserveOptions, crate::observe::run::ObserveConfig) {
+        let opts = crate::observe::ObserveOptions {
+            dir,
+            views: self.views.clone(),
+            camera: self.camera.clone(),
+            segmentation: self.segmentation.clone(),
+            name: self.name.clone(),
+            config: None,
+            images: false,
+            progress: false,
+        };
+        (opts, crate::observe::run::ObserveConfig { noise: self.noise.clone(), segmentation: self.rates.clone() })
+    }
+
+    /// Checks every key without a dataset (the observe stage's own rules), naming it.
+    pub fn validate(&self) -> Result<()> {
+        crate::observe::run::check_name(&self.name)
+            .map_err(|e| anyhow::anyhow!("field `observe.name`: {}", problem(&e)))?;
+        self.camera
+            .parse::<crate::observe::CameraPreset>()
+            .map_err(|e| anyhow::anyhow!("field `observe.camera`: {}", problem(&e)))?;
+        crate::observe::Segmentation::parse(&self.segmentation, self.rates.clone())
+            .map_err(|e| anyhow::anyhow!("field `observe.segmentation`: {}", problem(&e)))?;
+        crate::observe::ViewSet::from_arg(&self.views)
+            .map_err(|e| anyhow::anyhow!("field `observe.views`: {}", problem(&e)))?;
+        // Their messages read `WHAT: field `noise.X``: renamed to the scenario's keys.
+        self.noise
+            .validate("@")
+            .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("@: field `", "field `observe.")))?;
+        self.rates.validate("@").map_err(|e| {
+            anyhow::anyhow!("{}", e.to_string().replace("@: field `segmentation.", "field `observe.rates."))
+        })?;
+        Ok(())
+    }
+}
+
+/// The problem of an error, without the name of the setting it was given for (the caller names
+/// the key).
+fn problem(e: &anyhow::Error) -> String {
+    e.downcast_ref::<SettingError>().map(|s| s.problem.clone()).unwrap_or_else(|| format!("{e:#}"))
+}
+
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
 pub const OPTIONAL_SETTINGS: [&str; 3] = ["train.epochs", "train.jitter", "robot"];
@@ -171,6 +252,9 @@ pub struct Scenario {
     /// Per-cell training of SG-DOR.
     #[serde(default)]
     pub train: TrainSettings,
+    /// Per-cell observation (absent: rankers and training see the complete clouds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observe: Option<ObserveSection>,
     /// Robot URDF for the pushes (default: the bundled robots/finger.urdf).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<String>,
@@ -192,6 +276,7 @@ fn key(setting: Setting) -> Option<&'static str> {
         Setting::Hold => "push.hold",
         Setting::Backend => "push.backend",
         Setting::LeafModel => "push.leaf_model",
+        Setting::Observation => "observe.name",
         Setting::Resume
         | Setting::ApproachSpeed
         | Setting::Standoff
@@ -314,6 +399,9 @@ impl Scenario {
         }
         if self.train.enabled {
             self.train.model_config()?;
+        }
+        if let Some(o) = &self.observe {
+            o.validate()?;
         }
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -4,9 +4,9 @@
 
 use crate::dataset::manifest::read_manifest;
 use crate::dataset::scene_file::read_labels;
-use crate::dataset::{Manifest, load_scene, scene_dir_name};
+use crate::dataset::{Manifest, ObservedScene, check_observations, load_scene, scene_dir_name};
 use crate::model::config::{ModelConfig, NUM_CLASSES};
-use crate::model::input::{Augment, SceneSource, sample_points, source_from_scene};
+use crate::model::input::{Augment, SceneSource, sample_points, source_from_view};
 use crate::model::net::PreparedBatch;
 use crate::occlusion::LabelVariant;
 use crate::util::derive_seed;
@@ -21,6 +21,18 @@ use std::sync::mpsc::{Receiver, sync_channel};
 
 /// Reads the scenes `indices` of a dataset with their z-buffer labels, in parallel.
 pub fn load_sources(dir: &Path, manifest: &Manifest, indices: &[u32]) -> Result<Vec<Arc<SceneSource>>> {
+    load_observed_sources(dir, manifest, indices, None)
+}
+
+/// As [`load_sources`], the network reading observation `observation` of every scene (`None`:
+/// the complete cloud); targets stay those of the complete geometry, mapped through the
+/// observation's instance → organ map ([`source_from_view`]).
+pub fn load_observed_sources(
+    dir: &Path,
+    manifest: &Manifest,
+    indices: &[u32],
+    observation: Option<&str>,
+) -> Result<Vec<Arc<SceneSource>>> {
     if !manifest.labels {
         // Labels may have been added later with `sgdor label DIR --variant zbuf`.
         let first =
@@ -33,13 +45,19 @@ pub fn load_sources(dir: &Path, manifest: &Manifest, indices: &[u32]) -> Result<
             );
         }
     }
+    if let Some(name) = observation {
+        check_observations(dir, indices, name)?;
+    }
     indices
         .par_iter()
         .map(|&i| {
             let sd = dir.join("scenes").join(scene_dir_name(i));
             let loaded = load_scene(&sd)?;
             let labels = read_labels(&sd, &loaded.file, LabelVariant::Zbuf)?;
-            Ok(Arc::new(source_from_scene(i, &loaded, Some(&labels)).with_context(|| format!("{}", sd.display()))?))
+            let seen = ObservedScene::load(&sd, &loaded.cloud, observation)?;
+            Ok(Arc::new(
+                source_from_view(i, &loaded, &seen, Some(&labels)).with_context(|| format!("{}", sd.display()))?,
+            ))
         })
         .collect()
 }
@@ -49,12 +67,17 @@ pub type SceneSources = Vec<Arc<SceneSource>>;
 
 /// Reads a dataset's manifest and its train and validation scenes.
 pub fn load_dataset(dir: &Path) -> Result<(Manifest, SceneSources, SceneSources)> {
+    load_observed_dataset(dir, None)
+}
+
+/// As [`load_dataset`], on observation `observation` of every scene (`None`: complete clouds).
+pub fn load_observed_dataset(dir: &Path, observation: Option<&str>) -> Result<(Manifest, SceneSources, SceneSources)> {
     let m = read_manifest(dir)?;
     if m.split.train.is_empty() {
         bail!("{}: the training split is empty", dir.display());
     }
-    let train = load_sources(dir, &m, &m.split.train)?;
-    let val = load_sources(dir, &m, &m.split.val)?;
+    let train = load_observed_sources(dir, &m, &m.split.train, observation)?;
+    let val = load_observed_sources(dir, &m, &m.split.val, observation)?;
     Ok((m, train, val))
 }
 

@@ -47,6 +47,9 @@ pub struct TrainState {
     pub dataset: String,
     /// Class weights in use.
     pub class_weights: [f32; 4],
+    /// The observation it trains on (absent: complete clouds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observation: Option<String>,
 }
 
 /// Settings of a run.
@@ -54,6 +57,9 @@ pub struct TrainState {
 pub struct TrainOptions {
     /// Dataset folder.
     pub dataset: PathBuf,
+    /// Train (and validate) on this observation of every scene (`None`: the complete clouds);
+    /// targets stay those of the complete geometry.
+    pub observation: Option<String>,
     /// Model folder.
     pub out: PathBuf,
     /// Configuration (preset + variant + overrides).
@@ -183,13 +189,16 @@ pub fn validation_metrics(model: &Model, scenes: &[Arc<SceneSource>], class_weig
             let Some(ti) = q.target else { continue };
             let f = &st.fruits[ti];
             for k in 0..K {
-                let cands: Vec<RankedCandidate> = (0..f.leaves.len())
-                    .map(|j| RankedCandidate {
-                        leaf: j as u32,
-                        gain: f.mass[j][k] as f64,
-                        score: if f.leaves[j].is_some() { rank[(qi * K + k) * l + j] as f64 } else { f64::NAN },
-                    })
-                    .collect();
+                // Slots back to candidates: a candidate scores its best instance, NaN without one.
+                let n = f.candidate.last().map_or(0, |c| c + 1);
+                let mut cands: Vec<RankedCandidate> =
+                    (0..n).map(|j| RankedCandidate { leaf: j as u32, gain: 0.0, score: f64::NAN }).collect();
+                for (slot, &j) in f.candidate.iter().enumerate() {
+                    cands[j].gain = f.mass[slot][k] as f64;
+                    if f.leaves[slot].is_some() {
+                        cands[j].score = cands[j].score.max(rank[(qi * K + k) * l + slot] as f64);
+                    }
+                }
                 ranking.push_query(&cands);
                 unions.push((un[qi * K + k] as f64, f.union[k] as f64));
             }
@@ -264,7 +273,24 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
         cfg = stored;
         let text =
             std::fs::read_to_string(&state_path).with_context(|| format!("{}: cannot read", state_path.display()))?;
-        state = Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", state_path.display()))?);
+        let st: TrainState =
+            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", state_path.display()))?;
+        if st.observation != opts.observation {
+            let name = |o: &Option<String>| {
+                o.as_ref().map_or("the complete clouds".to_string(), |n| format!("observation `{n}`"))
+            };
+            return Err(SettingError::new(
+                Setting::Resume,
+                format!(
+                    "{}: the run trained on {}, not {}; resume with the same observation",
+                    out.display(),
+                    name(&st.observation),
+                    name(&opts.observation)
+                ),
+            )
+            .into());
+        }
+        state = Some(st);
     } else if state_path.exists() {
         return Err(SettingError::new(
             Setting::Resume,
@@ -272,7 +298,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
         )
         .into());
     }
-    let (_manifest, train_set, val_all) = data::load_dataset(&opts.dataset)?;
+    let (_manifest, train_set, val_all) = data::load_observed_dataset(&opts.dataset, opts.observation.as_deref())?;
     let val_set: Vec<Arc<SceneSource>> =
         if cfg.train.val_scenes == 0 { val_all } else { val_all.into_iter().take(cfg.train.val_scenes).collect() };
     let class_weights = match &state {
@@ -346,6 +372,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
             steps: opt.step,
             dataset: opts.dataset.display().to_string(),
             class_weights,
+            observation: opts.observation.clone(),
         };
         write_atomic(&state_path, format!("{}\n", serde_json::to_string_pretty(&st)?).as_bytes())?;
         if opts.progress {
