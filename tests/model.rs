@@ -216,6 +216,7 @@ fn training_folder_rules_and_eval_uses_the_model() {
     cfg.train.full_from = 2;
     let opts = |out: &Path, cfg: &ModelConfig, resume| TrainOptions {
         dataset: ds.clone(),
+        observation: None,
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
@@ -276,6 +277,7 @@ fn resume_from_an_interrupted_run_matches_the_uninterrupted_one() {
     cfg.train.full_from = 2;
     let opts = |out: &Path, resume, stop| TrainOptions {
         dataset: ds.clone(),
+        observation: None,
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
