@@ -1,4 +1,4 @@
-//! Stage 4: observations as a robot sees them (docs/design.md#observations).
+//! Stage 3b: observations as a robot sees them (docs/design.md#observations).
 //!
 //! Pinhole RGB-D cameras look at a scene; per pixel the first organ surface gives a depth and
 //! an instance; a stereo noise model, range and incidence limits decide what is measured; the
