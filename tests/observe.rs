@@ -229,6 +229,7 @@ fn opts(dir: &Path, views: &str, segmentation: &str, images: bool) -> ObserveOpt
         name: "obs".to_string(),
         config: None,
         images,
+        split: sgdor::dataset::SplitChoice::All,
         progress: false,
     }
 }

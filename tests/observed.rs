@@ -63,6 +63,7 @@ fn observe(dir: &Path, name: &str, views: &str, camera: &str, segmentation: &str
         name: name.to_string(),
         config: None,
         images: false,
+        split: sgdor::dataset::SplitChoice::All,
         progress: false,
     }
 }
@@ -511,4 +512,95 @@ merge_probability = 0.5
     let o = sgdor(&["sweep", scenario.to_str().unwrap(), "--out", t.path().join("c").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(2) && err.contains("observe.camera") && err.contains("d999"), "{err}");
+}
+
+#[test]
+fn a_scenario_sweeps_the_observation_key_from_the_complete_clouds_to_an_observation() {
+    let t = tempfile::tempdir().unwrap();
+    let scenario = t.path().join("k.toml");
+    let head = r#"
+name = "k"
+seed = 4
+scenes = 2
+rankers = ["oracle-mass-observed", "silhouette", "random"]
+[plant.row]
+rows = 1
+stems_per_row = 2
+[push]
+enabled = false
+"#;
+    let run = |text: &str, out: &Path| {
+        std::fs::write(&scenario, text).unwrap();
+        let o = sgdor(&["sweep", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out.join("eval.csv")).unwrap()
+    };
+    // No [observe] section: `observation` names an observation made with the defaults.
+    let swept = run(&format!("{head}[sweep]\nobservation = [\"complete\", \"aisle\"]\n"), &t.path().join("s"));
+    let complete = run(head, &t.path().join("c"));
+    let observed = run(&format!("observation = \"aisle\"\n{head}"), &t.path().join("o"));
+    let rows = |csv: &str| csv.lines().skip(1).map(str::to_string).collect::<Vec<_>>();
+    let (swept, complete, observed) = (rows(&swept), rows(&complete), rows(&observed));
+    assert_eq!((swept.len(), complete.len(), observed.len()), (6, 3, 3), "{swept:?}");
+    // A cell's rows are those of the unswept scenario with its value, after the axis columns
+    // (`cell, observation, replicate` against `cell, replicate`).
+    let tail = |r: &str, skip: usize| r.splitn(skip + 1, ',').nth(skip).unwrap().to_string();
+    for (i, r) in swept.iter().enumerate() {
+        let (want, prefix) = if i < 3 { (&complete[i], "0,complete,0,") } else { (&observed[i - 3], "1,aisle,0,") };
+        assert!(r.starts_with(prefix), "{r}");
+        assert_eq!(tail(r, 3), tail(want, 2), "cell row {i}");
+    }
+    assert_ne!(tail(&swept[1], 3), tail(&swept[4], 3), "silhouette sees something else on the observation");
+    let obs = |cell: &str| t.path().join(format!("s/cells/{cell}/dataset/scenes/00000/observed"));
+    assert!(!obs("0000").exists());
+    let settings = std::fs::read_to_string(obs("0001").join("aisle/settings.json")).unwrap();
+    assert!(settings.contains("\"d405\""), "{settings}");
+    // `complete` is no observation's name; an observation key is checked like `observe.name`.
+    for (top, end, needle) in
+        [("observation = \"../x\"\n", "", "observation"), ("", "[observe]\nname = \"complete\"\n", "observe.name")]
+    {
+        std::fs::write(&scenario, format!("{top}{head}{end}")).unwrap();
+        let o = sgdor(&["sweep", scenario.to_str().unwrap(), "--out", t.path().join("bad").to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(2) && err.contains(needle) && err.lines().count() == 1, "{needle}: {err}");
+        assert!(!t.path().join("bad").exists(), "{needle}");
+    }
+    // On the command line `--observation complete` is the complete clouds.
+    let ds = t.path().join("c/cells/0000/dataset");
+    let (a, b) = (t.path().join("a.csv"), t.path().join("b.csv"));
+    for (out, extra) in [(&a, None), (&b, Some("complete"))] {
+        let mut args = vec!["eval", ds.to_str().unwrap(), "--split", "all", "--ranker", "silhouette"];
+        args.extend(["--out", out.to_str().unwrap()]);
+        if let Some(x) = extra {
+            args.extend(["--observation", x]);
+        }
+        let o = sgdor(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn observe_split_val_observes_only_the_validation_scenes() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = generate(t.path(), 3, 4, small_rows());
+    let mut o = observe(&ds, "v", "aisle", "d405", "gt");
+    o.split = SplitChoice::Val;
+    let r = observe_dataset(&o).unwrap();
+    let val = sgdor::dataset::manifest::read_manifest(&ds).unwrap().split.val;
+    assert_eq!(r.observed as usize, val.len());
+    assert!(!val.is_empty() && val.len() < 3);
+    for i in 0..3 {
+        let done = observation_dir(&ds.join("scenes").join(scene_dir_name(i)), "v").join("done.json");
+        assert_eq!(done.exists(), val.contains(&i), "scene {i}");
+    }
+    let e = evaluate(&EvalOptions {
+        dir: ds.clone(),
+        rankers: vec!["silhouette".into()],
+        split: SplitChoice::Val,
+        variant: LabelVariant::Zbuf,
+        observation: Some("v".into()),
+        progress: false,
+    });
+    assert!(e.is_ok(), "the validation split is observed: {:?}", e.err());
 }

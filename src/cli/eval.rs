@@ -24,7 +24,7 @@ pub struct EvalArgs {
     #[arg(long, default_value = "zbuf", value_parser = label_variant())]
     variant: LabelVariant,
     /// Rank on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
-    /// complete cloud; labels stay those of the complete geometry.
+    /// complete cloud (`complete`, the default); labels stay those of the complete geometry.
     #[arg(long, value_name = "NAME")]
     observation: Option<String>,
     /// Metrics CSV, one row per ranker.
@@ -43,7 +43,7 @@ impl EvalArgs {
             rankers: self.rankers,
             split: self.split,
             variant: self.variant,
-            observation: self.observation,
+            observation: sgdor::dataset::observation_choice(self.observation),
             progress: true,
         };
         let r = run_eval(&opts, &self.out, self.per_query.as_deref())?;

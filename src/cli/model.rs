@@ -39,7 +39,7 @@ pub struct TrainArgs {
     #[arg(long)]
     resume: bool,
     /// Train on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
-    /// complete clouds; targets stay those of the complete geometry.
+    /// complete clouds (`complete`, the default); targets stay those of the complete geometry.
     #[arg(long, value_name = "NAME")]
     observation: Option<String>,
 }
@@ -59,7 +59,7 @@ impl TrainArgs {
         }
         let r = sgdor::train::train(&sgdor::train::TrainOptions {
             dataset: self.dir,
-            observation: self.observation,
+            observation: sgdor::dataset::observation_choice(self.observation),
             out: self.out.clone(),
             cfg,
             resume: self.resume,
@@ -83,7 +83,7 @@ pub struct PredictArgs {
     #[arg(long)]
     out: PathBuf,
     /// Read this observation of the scene folder INPUT (`observed/NAME/cloud.ply`) instead of
-    /// its complete cloud.
+    /// its complete cloud (`complete`, the default).
     #[arg(long, value_name = "NAME")]
     observation: Option<String>,
 }
@@ -91,8 +91,8 @@ pub struct PredictArgs {
 impl PredictArgs {
     /// Writes the predicted scene graph.
     pub fn run(self) -> Result<()> {
-        let g =
-            sgdor::model::predict::predict_to_file(&self.model, &self.input, self.observation.as_deref(), &self.out)?;
+        let observation = sgdor::dataset::observation_choice(self.observation);
+        let g = sgdor::model::predict::predict_to_file(&self.model, &self.input, observation.as_deref(), &self.out)?;
         eprintln!(
             "wrote {} ({} nodes, {} attachments, {} fruits)",
             self.out.display(),

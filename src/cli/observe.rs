@@ -1,7 +1,9 @@
 //! `sgdor observe`: every scene of a dataset seen through RGB-D cameras.
 
+use super::one_of;
 use clap::Args;
 use clap::builder::PossibleValuesParser;
+use sgdor::dataset::SplitChoice;
 use sgdor::observe::{CameraPreset, ObserveOptions, Segmentation, observe_dataset};
 use std::path::PathBuf;
 
@@ -29,6 +31,9 @@ pub struct ObserveArgs {
     /// Also write 16-bit depth (mm) and instance (organ id + 1) PNGs per view.
     #[arg(long)]
     images: bool,
+    /// Scenes to observe (an evaluation on the validation split needs only those).
+    #[arg(long, default_value = "all", value_parser = one_of::<SplitChoice>(SplitChoice::ALL.map(|s| s.name())))]
+    split: SplitChoice,
 }
 
 impl ObserveArgs {
@@ -42,6 +47,7 @@ impl ObserveArgs {
             name: self.name,
             config: self.config,
             images: self.images,
+            split: self.split,
             progress: true,
         };
         println!("{}", observe_dataset(&opts)?.summary());

@@ -12,8 +12,9 @@ pub mod observation;
 pub mod scene_file;
 pub mod summary;
 
+pub use crate::observe::run::COMPLETE_CLOUD;
 pub use config::{GeneratorConfig, load_config_file};
 pub use generate::{GenerateOptions, GenerateReport, generate_dataset};
 pub use manifest::{Manifest, Split, SplitChoice};
-pub use observation::{Observation, ObservedScene, check_observations, load_observation};
+pub use observation::{Observation, ObservedScene, check_observations, load_observation, observation_choice};
 pub use scene_file::{LoadedScene, SceneFile, load_scene, scene_dir_name};

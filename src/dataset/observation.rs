@@ -14,6 +14,12 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// An observation as chosen on the command line or in a scenario: `None` (the complete clouds)
+/// for no name or [`COMPLETE_CLOUD`](crate::dataset::COMPLETE_CLOUD), else the name.
+pub fn observation_choice(name: Option<String>) -> Option<String> {
+    name.filter(|n| n != crate::observe::run::COMPLETE_CLOUD)
+}
+
 /// One scene's observation as read from disk.
 #[derive(Clone, Debug)]
 pub struct Observation {

@@ -300,6 +300,8 @@ pub struct ObserveOptions {
     pub config: Option<PathBuf>,
     /// Write the per-view PNGs.
     pub images: bool,
+    /// Which scenes to observe (the manifest's split; `All` by default).
+    pub split: crate::dataset::SplitChoice,
     /// Draw a progress bar.
     pub progress: bool,
 }
@@ -344,8 +346,21 @@ impl ObserveReport {
     }
 }
 
-/// Checks an observation name: 1–64 of `A–Z a–z 0–9 _ - .`, not starting with `.`.
+/// The name that stands for the complete clouds wherever an observation is chosen
+/// (`--observation complete`, a scenario's `observation = "complete"`); no observation may be
+/// called so.
+pub const COMPLETE_CLOUD: &str = "complete";
+
+/// Checks an observation name: 1–64 of `A–Z a–z 0–9 _ - .`, not starting with `.`, not
+/// [`COMPLETE_CLOUD`].
 pub fn check_name(name: &str) -> Result<()> {
+    if name == COMPLETE_CLOUD {
+        return Err(SettingError::new(
+            Setting::ObservationName,
+            format!("`{name}` stands for the complete clouds; choose another name"),
+        )
+        .into());
+    }
     let ok = !name.is_empty()
         && name.len() <= 64
         && !name.starts_with('.')
@@ -365,15 +380,15 @@ pub fn observation_dir(scene_dir: &Path, name: &str) -> PathBuf {
     scene_dir.join("observed").join(name)
 }
 
-/// Resolves and validates every option (nothing is written): the settings and the dataset's
-/// scene count.
-pub fn resolve(opts: &ObserveOptions) -> Result<(ObserveSettings, u32)> {
+/// Resolves and validates every option (nothing is written): the settings and the indices of
+/// the scenes of `opts.split`, ascending.
+pub fn resolve(opts: &ObserveOptions) -> Result<(ObserveSettings, Vec<u32>)> {
     resolve_with(opts, None)
 }
 
 /// As [`resolve`], with the noise and segmentation rates `given` (a sweep's `[observe]` section)
 /// instead of those of `opts.config`.
-pub fn resolve_with(opts: &ObserveOptions, given: Option<&ObserveConfig>) -> Result<(ObserveSettings, u32)> {
+pub fn resolve_with(opts: &ObserveOptions, given: Option<&ObserveConfig>) -> Result<(ObserveSettings, Vec<u32>)> {
     let camera: CameraPreset =
         opts.camera.parse().map_err(|e: anyhow::Error| SettingError::new(Setting::Camera, e.to_string()))?;
     check_name(&opts.name)?;
@@ -397,7 +412,7 @@ pub fn resolve_with(opts: &ObserveOptions, given: Option<&ObserveConfig>) -> Res
         voxel_size: m.config.cloud.voxel_size,
         images: opts.images,
     };
-    Ok((settings, m.scenes))
+    Ok((settings, m.split_scenes(opts.split)))
 }
 
 /// Whether the observation in `odir` is complete with `settings_json`; an error when it is
@@ -470,7 +485,8 @@ pub fn observe_dataset_with(opts: &ObserveOptions, given: Option<&ObserveConfig>
     let (settings, scenes) = resolve_with(opts, given)?;
     let settings_json = serde_json::to_vec_pretty(&settings)?;
     let scenes_dir = opts.dir.join("scenes");
-    let dirs: Vec<(PathBuf, PathBuf)> = (0..scenes)
+    let dirs: Vec<(PathBuf, PathBuf)> = scenes
+        .into_iter()
         .map(|i| {
             let s = scenes_dir.join(scene_dir_name(i));
             let o = observation_dir(&s, &opts.name);

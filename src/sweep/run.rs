@@ -192,7 +192,7 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         progress: false,
     };
     generate_dataset(&generate).with_context(|| format!("cell {}", cell.index))?;
-    let observation = match &s.observe {
+    let observation = match &s.observation_section() {
         Some(o) => {
             let (opts, config) = o.options(ds.clone());
             crate::observe::observe_dataset_with(&opts, Some(&config))

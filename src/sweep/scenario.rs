@@ -175,6 +175,7 @@ impl ObserveSection {
             name: self.name.clone(),
             config: None,
             images: false,
+            split: crate::dataset::SplitChoice::All,
             progress: false,
         };
         (opts, crate::observe::run::ObserveConfig { noise: self.noise.clone(), segmentation: self.rates.clone() })
@@ -210,7 +211,7 @@ fn problem(e: &anyhow::Error) -> String {
 
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
-pub const OPTIONAL_SETTINGS: [&str; 3] = ["train.epochs", "train.jitter", "robot"];
+pub const OPTIONAL_SETTINGS: [&str; 4] = ["train.epochs", "train.jitter", "robot", "observation"];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -255,6 +256,12 @@ pub struct Scenario {
     /// Per-cell observation (absent: rankers and training see the complete clouds).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observe: Option<ObserveSection>,
+    /// What each cell's rankers and model see: `complete` (the complete clouds) or the name of an
+    /// observation the cell makes with its `[observe]` settings (their defaults without the
+    /// section). Absent: the `[observe]` section's observation when there is one, else the
+    /// complete clouds. Sweepable: `observation = ["complete", "aisle"]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observation: Option<String>,
     /// Robot URDF for the pushes (default: the bundled robots/finger.urdf).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<String>,
@@ -276,7 +283,7 @@ fn key(setting: Setting) -> Option<&'static str> {
         Setting::Hold => "push.hold",
         Setting::Backend => "push.backend",
         Setting::LeafModel => "push.leaf_model",
-        Setting::Observation => "observe.name",
+        Setting::Observation => "observation",
         Setting::Resume
         | Setting::ApproachSpeed
         | Setting::Standoff
@@ -357,6 +364,16 @@ impl TrainSettings {
 }
 
 impl Scenario {
+    /// The observation a cell makes and its rankers and model see (`observation` and
+    /// `[observe]`); `None`: they see the complete clouds.
+    pub fn observation_section(&self) -> Option<ObserveSection> {
+        match self.observation.as_deref() {
+            Some(crate::dataset::COMPLETE_CLOUD) => None,
+            Some(name) => Some(ObserveSection { name: name.to_string(), ..self.observe.clone().unwrap_or_default() }),
+            None => self.observe.clone(),
+        }
+    }
+
     /// Checks the fields that serde cannot; the rules of the stages a cell runs are theirs
     /// ([`crate::dataset::GenerateOptions::validate`], [`crate::sim::PushOptions::validate`],
     /// [`crate::sim::PhysicsModel::check`]), named here by the scenario's keys.
@@ -402,6 +419,10 @@ impl Scenario {
         }
         if let Some(o) = &self.observe {
             o.validate()?;
+        }
+        if let Some(name) = self.observation.as_deref().filter(|n| *n != crate::dataset::COMPLETE_CLOUD) {
+            crate::observe::run::check_name(name)
+                .map_err(|e| anyhow::anyhow!("field `observation`: {}", problem(&e)))?;
         }
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
