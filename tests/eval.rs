@@ -16,6 +16,7 @@ fn opts(dir: &Path, rankers: &[&str]) -> EvalOptions {
         split: SplitChoice::All,
         variant: LabelVariant::Zbuf,
         observation: None,
+        queries_of: None,
         progress: false,
     }
 }

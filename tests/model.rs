@@ -252,6 +252,7 @@ fn training_folder_rules_and_eval_uses_the_model() {
         split: sgdor::dataset::SplitChoice::All,
         variant: sgdor::occlusion::LabelVariant::Zbuf,
         observation: None,
+        queries_of: None,
         progress: false,
     })
     .unwrap();

@@ -49,6 +49,7 @@ fn eval(dir: &Path, rankers: &[String], observation: Option<&str>) -> EvalOutput
         split: SplitChoice::All,
         variant: LabelVariant::Zbuf,
         observation: observation.map(str::to_string),
+        queries_of: None,
         progress: false,
     })
     .unwrap()
@@ -600,7 +601,30 @@ fn observe_split_val_observes_only_the_validation_scenes() {
         split: SplitChoice::Val,
         variant: LabelVariant::Zbuf,
         observation: Some("v".into()),
+        queries_of: None,
         progress: false,
     });
-    assert!(e.is_ok(), "the validation split is observed: {:?}", e.err());
+    let observed = e.unwrap_or_else(|e| panic!("the validation split is observed: {e:#}"));
+    // `queries_of`: the complete cloud scored on the queries of the fruits the observation shows.
+    let on = |queries_of: Option<&str>| {
+        evaluate(&EvalOptions {
+            dir: ds.clone(),
+            rankers: vec!["silhouette".into()],
+            split: SplitChoice::Val,
+            variant: LabelVariant::Zbuf,
+            observation: None,
+            queries_of: queries_of.map(str::to_string),
+            progress: false,
+        })
+        .unwrap()
+    };
+    let (all, same) = (on(None), on(Some("v")));
+    let key = |q: &QueryResult| (q.scene, q.fruit, q.direction);
+    let keys = |o: &EvalOutput| o.queries[0].iter().map(key).collect::<Vec<_>>();
+    assert_eq!(keys(&same), keys(&observed));
+    assert_eq!(same.rows[0].queries, observed.rows[0].queries);
+    let complete: std::collections::BTreeMap<_, _> = all.queries[0].iter().map(|q| (key(q), q)).collect();
+    for q in &same.queries[0] {
+        assert_eq!(format!("{q:?}"), format!("{:?}", complete[&key(q)]), "the complete cloud's own result");
+    }
 }

@@ -27,6 +27,10 @@ pub struct EvalArgs {
     /// complete cloud (`complete`, the default); labels stay those of the complete geometry.
     #[arg(long, value_name = "NAME")]
     observation: Option<String>,
+    /// Score only the queries of the fruits this observation shows (e.g. the complete cloud on
+    /// the queries of an observation, for a comparison on the same queries).
+    #[arg(long, value_name = "NAME")]
+    queries_of: Option<String>,
     /// Metrics CSV, one row per ranker.
     #[arg(long)]
     out: PathBuf,
@@ -44,6 +48,7 @@ impl EvalArgs {
             split: self.split,
             variant: self.variant,
             observation: sgdor::dataset::observation_choice(self.observation),
+            queries_of: sgdor::dataset::observation_choice(self.queries_of),
             progress: true,
         };
         let r = run_eval(&opts, &self.out, self.per_query.as_deref())?;

@@ -216,6 +216,9 @@ pub struct EvalOptions {
     /// The observation the rankers see (`scenes/NNNNN/observed/NAME/`); `None`: the complete
     /// cloud. Labels stay those of the complete geometry.
     pub observation: Option<String>,
+    /// Score only the queries of the fruits this observation shows (`--queries-of`), whatever
+    /// the rankers see: the complete cloud and an observation compared on the same queries.
+    pub queries_of: Option<String>,
     /// Show a progress bar.
     pub progress: bool,
 }
@@ -321,7 +324,7 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
     if scenes.is_empty() {
         bail!("{}: the {:?} split is empty", opts.dir.display(), opts.split);
     }
-    if let Some(name) = &opts.observation {
+    for name in opts.observation.iter().chain(&opts.queries_of) {
         check_observations(&opts.dir, &scenes, name)?;
     }
     let bar = if opts.progress { ProgressBar::new(scenes.len() as u64) } else { ProgressBar::hidden() };
@@ -331,7 +334,10 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
         .map(|&index| {
             let dir = opts.dir.join("scenes").join(scene_dir_name(index));
             let loaded = load_scene(&dir)?;
-            let all_labels = read_labels(&dir, &loaded.file, opts.variant)?;
+            let mut all_labels = read_labels(&dir, &loaded.file, opts.variant)?;
+            if let Some(name) = &opts.queries_of {
+                all_labels = seen_queries(&all_labels, &ObservedScene::load(&dir, &loaded.cloud, Some(name))?).0;
+            }
             let seen = ObservedScene::load(&dir, &loaded.cloud, opts.observation.as_deref())?;
             let (labels, coverage) = seen_queries(&all_labels, &seen);
             let nodes = nodes_from_cloud(&seen.cloud, &ground_truth_class);

@@ -225,6 +225,7 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
                 split,
                 variant: v,
                 observation: observation.clone(),
+                queries_of: None,
                 progress: false,
             },
             &rankers,
