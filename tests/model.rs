@@ -216,6 +216,7 @@ fn training_folder_rules_and_eval_uses_the_model() {
     cfg.train.full_from = 2;
     let opts = |out: &Path, cfg: &ModelConfig, resume| TrainOptions {
         dataset: ds.clone(),
+        observation: None,
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
@@ -250,6 +251,8 @@ fn training_folder_rules_and_eval_uses_the_model() {
         rankers: vec![format!("model:{}", full.display())],
         split: sgdor::dataset::SplitChoice::All,
         variant: sgdor::occlusion::LabelVariant::Zbuf,
+        observation: None,
+        queries_of: None,
         progress: false,
     })
     .unwrap();
@@ -275,6 +278,7 @@ fn resume_from_an_interrupted_run_matches_the_uninterrupted_one() {
     cfg.train.full_from = 2;
     let opts = |out: &Path, resume, stop| TrainOptions {
         dataset: ds.clone(),
+        observation: None,
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
@@ -419,7 +423,7 @@ fn predict_reads_a_robot_ply_without_classes() {
     let m = t.path().join("m");
     Model::new(&test_config(), 0).unwrap().save(&m).unwrap();
     let model = Model::load(&m).unwrap();
-    let g = sgdor::model::predict::predict(&model, &path).unwrap();
+    let g = sgdor::model::predict::predict(&model, &path, None).unwrap();
     assert_eq!(g.nodes.len(), loaded.file.organs.len());
     for f in &g.fruits {
         assert_eq!(f.directions.len(), K);

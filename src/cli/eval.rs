@@ -13,8 +13,8 @@ use std::path::PathBuf;
 pub struct EvalArgs {
     /// Dataset folder.
     dir: PathBuf,
-    /// Ranker: oracle-mass, oracle-exclusive, random[:SEED], nearest, frontal, silhouette,
-    /// csv:PATH (repeatable).
+    /// Ranker: oracle-mass, oracle-exclusive, oracle-mass-observed, oracle-exclusive-observed,
+    /// random[:SEED], nearest, frontal, silhouette[:N], csv:PATH, model:DIR (repeatable).
     #[arg(long = "ranker", required = true)]
     rankers: Vec<String>,
     /// Scenes to evaluate.
@@ -23,6 +23,14 @@ pub struct EvalArgs {
     /// Ground truth.
     #[arg(long, default_value = "zbuf", value_parser = label_variant())]
     variant: LabelVariant,
+    /// Rank on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
+    /// complete cloud (`complete`, the default); labels stay those of the complete geometry.
+    #[arg(long, value_name = "NAME")]
+    observation: Option<String>,
+    /// Score only the queries of the fruits this observation shows (e.g. the complete cloud on
+    /// the queries of an observation, for a comparison on the same queries).
+    #[arg(long, value_name = "NAME")]
+    queries_of: Option<String>,
     /// Metrics CSV, one row per ranker.
     #[arg(long)]
     out: PathBuf,
@@ -44,10 +52,15 @@ impl EvalArgs {
             rankers: self.rankers,
             split: self.split,
             variant: self.variant,
+            observation: sgdor::dataset::observation_choice(self.observation),
+            queries_of: sgdor::dataset::observation_choice(self.queries_of),
             progress: true,
         };
         let r = run_eval(&opts, &self.out, self.per_query.as_deref())?;
         print!("{}", eval_table(&r.rows));
+        if let Some(name) = &opts.observation {
+            eprintln!("{}", r.coverage.summary(name));
+        }
         eprintln!("wrote {}", self.out.display());
         Ok(())
     }

@@ -127,9 +127,91 @@ impl Default for TrainSettings {
     }
 }
 
+/// Observing each cell's dataset (`[observe]`, as `sgdor observe` does): the cell's rankers, and
+/// the model it trains, then see this observation instead of the complete clouds (labels stay
+/// those of the complete geometry). Every key is sweepable, e.g. `"observe.segmentation" =
+/// ["gt", "noisy"]`. The push benchmark still runs on the complete scenes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveSection {
+    /// Observation name (the folder `scenes/NNNNN/observed/NAME/` of the cell's dataset).
+    pub name: String,
+    /// View set: `aisle`, `aisle-both`, `query` or a view-file path.
+    pub views: String,
+    /// Camera preset: `d405` or `d435`.
+    pub camera: String,
+    /// Instance segmentation: `gt` or `noisy`.
+    pub segmentation: String,
+    /// Depth measurement (`[observe.noise]`, the `[noise]` table of `sgdor observe --config`).
+    pub noise: crate::observe::NoiseConfig,
+    /// Rates of the noisy segmentation (`[observe.rates]`, the `[segmentation]` table there).
+    pub rates: crate::observe::NoisyRates,
+}
+
+impl Default for ObserveSection {
+    fn default() -> Self {
+        Self {
+            name: "cell".into(),
+            views: "aisle".into(),
+            camera: "d405".into(),
+            segmentation: "gt".into(),
+            noise: Default::default(),
+            rates: Default::default(),
+        }
+    }
+}
+
+impl ObserveSection {
+    /// The `sgdor observe` options for a dataset folder, and the noise and rates they run with.
+    pub fn options(
+        &self,
+        dir: std::path::PathBuf,
+    ) -> (crate::observe::ObserveOptions, crate::observe::run::ObserveConfig) {
+        let opts = crate::observe::ObserveOptions {
+            dir,
+            views: self.views.clone(),
+            camera: self.camera.clone(),
+            segmentation: self.segmentation.clone(),
+            name: self.name.clone(),
+            config: None,
+            images: false,
+            split: crate::dataset::SplitChoice::All,
+            progress: false,
+        };
+        (opts, crate::observe::run::ObserveConfig { noise: self.noise.clone(), segmentation: self.rates.clone() })
+    }
+
+    /// Checks every key without a dataset (the observe stage's own rules), naming it.
+    pub fn validate(&self) -> Result<()> {
+        crate::observe::run::check_name(&self.name)
+            .map_err(|e| anyhow::anyhow!("field `observe.name`: {}", problem(&e)))?;
+        self.camera
+            .parse::<crate::observe::CameraPreset>()
+            .map_err(|e| anyhow::anyhow!("field `observe.camera`: {}", problem(&e)))?;
+        crate::observe::Segmentation::parse(&self.segmentation, self.rates.clone())
+            .map_err(|e| anyhow::anyhow!("field `observe.segmentation`: {}", problem(&e)))?;
+        crate::observe::ViewSet::from_arg(&self.views)
+            .map_err(|e| anyhow::anyhow!("field `observe.views`: {}", problem(&e)))?;
+        // Their messages read `WHAT: field `noise.X``: renamed to the scenario's keys.
+        self.noise
+            .validate("@")
+            .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("@: field `", "field `observe.")))?;
+        self.rates.validate("@").map_err(|e| {
+            anyhow::anyhow!("{}", e.to_string().replace("@: field `segmentation.", "field `observe.rates."))
+        })?;
+        Ok(())
+    }
+}
+
+/// The problem of an error, without the name of the setting it was given for (the caller names
+/// the key).
+fn problem(e: &anyhow::Error) -> String {
+    e.downcast_ref::<SettingError>().map(|s| s.problem.clone()).unwrap_or_else(|| format!("{e:#}"))
+}
+
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
-pub const OPTIONAL_SETTINGS: [&str; 3] = ["train.epochs", "train.jitter", "robot"];
+pub const OPTIONAL_SETTINGS: [&str; 4] = ["train.epochs", "train.jitter", "robot", "observation"];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -176,6 +258,15 @@ pub struct Scenario {
     /// Per-cell training of SG-DOR.
     #[serde(default)]
     pub train: TrainSettings,
+    /// Per-cell observation (absent: rankers and training see the complete clouds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observe: Option<ObserveSection>,
+    /// What each cell's rankers and model see: `complete` (the complete clouds) or the name of an
+    /// observation the cell makes with its `[observe]` settings (their defaults without the
+    /// section). Absent: the `[observe]` section's observation when there is one, else the
+    /// complete clouds. Sweepable: `observation = ["complete", "aisle"]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observation: Option<String>,
     /// Robot URDF for the pushes (default: the bundled robots/finger.urdf).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<String>,
@@ -213,6 +304,7 @@ fn key(setting: Setting) -> Option<&'static str> {
         Setting::Hold => "push.hold",
         Setting::Backend => "push.backend",
         Setting::LeafModel => "push.leaf_model",
+        Setting::Observation => "observation",
         Setting::Resume
         | Setting::ApproachSpeed
         | Setting::Standoff
@@ -308,6 +400,16 @@ impl Scenario {
         generate + pushes
     }
 
+    /// The observation a cell makes and its rankers and model see (`observation` and
+    /// `[observe]`); `None`: they see the complete clouds.
+    pub fn observation_section(&self) -> Option<ObserveSection> {
+        match self.observation.as_deref() {
+            Some(crate::dataset::COMPLETE_CLOUD) => None,
+            Some(name) => Some(ObserveSection { name: name.to_string(), ..self.observe.clone().unwrap_or_default() }),
+            None => self.observe.clone(),
+        }
+    }
+
     /// Checks the fields that serde cannot; the rules of the stages a cell runs are theirs
     /// ([`crate::dataset::GenerateOptions::validate`], [`crate::sim::PushOptions::validate`],
     /// [`crate::sim::PhysicsModel::check`]), named here by the scenario's keys.
@@ -350,6 +452,13 @@ impl Scenario {
         }
         if self.train.enabled {
             self.train.model_config()?;
+        }
+        if let Some(o) = &self.observe {
+            o.validate()?;
+        }
+        if let Some(name) = self.observation.as_deref().filter(|n| *n != crate::dataset::COMPLETE_CLOUD) {
+            crate::observe::run::check_name(name)
+                .map_err(|e| anyhow::anyhow!("field `observation`: {}", problem(&e)))?;
         }
         self.plant.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.cloud.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
