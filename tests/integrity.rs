@@ -393,6 +393,7 @@ fn a_kill_9_storm_during_generate_and_sweep_ends_byte_identical_to_a_clean_run()
         }
     }
     assert!(sweep_kills >= 6, "only {sweep_kills} of 12 sweeps were killed");
+    eprintln!("storm: {kills} of 40 generate runs and {sweep_kills} of 12 sweep runs killed with SIGKILL");
     let o = sgdor(&["sweep", s(&scenario), "--out", s(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_same_tree(&clean, &out);
