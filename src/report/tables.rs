@@ -271,7 +271,7 @@ pub fn paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Tabl
         PaperTable::Iv => "Table IV",
     };
     let mut caption = format!(
-        "**{table_name}** from sweep `{name}`, ranker `{ranker}`, {split} split: {scenes} scenes, {queries} ranking queries per row; mean over {} seed replicate(s). {description}",
+        "**{table_name}** from sweep `{name}`, ranker `{ranker}`, {split} split: {scenes} scenes, {queries} ranking queries in the `{reference}` row; mean over {} seed replicate(s). {description}",
         replicates.len().max(1)
     );
     caption += &match &per_query {
