@@ -111,7 +111,7 @@ pub fn bench_push(opts: &PushBenchOptions) -> Result<Vec<PushBench>> {
     o.robot = opts.robot.clone();
     #[cfg(feature = "mujoco")]
     {
-        o.mujoco.finger = opts.finger;
+        o.engines.mujoco.finger = opts.finger;
     }
     let prepared = prepare(&o, &models)?;
     let mut benches = Vec::new();

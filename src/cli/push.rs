@@ -100,7 +100,7 @@ impl TrialArgs {
         check_finger(self.mujoco_finger)?;
         #[cfg(feature = "mujoco")]
         {
-            o.mujoco.finger = self.mujoco_finger;
+            o.engines.mujoco.finger = self.mujoco_finger;
         }
         o.progress = true;
         Ok(o)
@@ -125,8 +125,7 @@ impl PushArgs {
     /// Runs the trials, writes the CSVs and prints the summary table.
     pub fn run(self) -> Result<()> {
         let mut opts = self.trial.options()?;
-        opts.model = PhysicsModel { backend: self.backend, leaf_model: self.leaf_model };
-        opts.model.check()?;
+        opts.model = PhysicsModel::new(self.backend, self.leaf_model)?;
         let out = run_push(&opts)?;
         write_outputs(&self.trial.out, &out)?;
         print!("{}", summary_table(&out));
@@ -149,7 +148,7 @@ pub(super) fn models_or_all(models: &[PhysicsModel]) -> Result<Vec<PhysicsModel>
         return Ok(PhysicsModel::available());
     }
     for m in models {
-        m.check().map_err(|e| anyhow::anyhow!("--model {}: {}", m.label(), e.problem))?;
+        m.check_available().map_err(|e| anyhow::anyhow!("--model {}: {}", m.label(), e.problem))?;
     }
     Ok(models.to_vec())
 }

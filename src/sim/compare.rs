@@ -17,7 +17,7 @@
 //! * `rankers.csv`: one row per ranker: mean gain@1 with its 95 % interval and its place
 //!   (1 = best) under each model.
 
-use super::backend::PhysicsModel;
+use super::model::PhysicsModel;
 use super::trials::{
     PushOptions, PushOutput, TrialRow, prepare, queries_csv, run_model, spearman, summary_csv, trials_csv,
 };

@@ -5,7 +5,8 @@
 //!
 //! One file per concept:
 //! * [`physics`]: scene → physics (bodies, joints, collision groups, settling);
-//! * [`backend`]: which engine and leaf model run a trial, and what each hands back;
+//! * [`model`]: the physics models (engine and leaf model), and what every engine hands back;
+//! * [`engine`]: the one interface of the engines ([`Engine`]) and how each is prepared;
 //! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
@@ -15,8 +16,9 @@
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`compare`]: the same trials under several physics models, and their agreement.
 
-pub mod backend;
+pub mod model;
 pub mod compare;
+pub mod engine;
 pub mod leaf;
 pub mod measure;
 #[cfg(feature = "mujoco")]
@@ -27,7 +29,8 @@ pub mod robot;
 pub mod soft;
 pub mod trials;
 
-pub use backend::{Backend, FingerDrive, LeafModel, PhysicsModel, TrialRun};
+pub use engine::{Engine, EngineOptions, RapierChain, build_engine};
+pub use model::{Backend, FingerDrive, LeafModel, PhysicsModel, TrialRun};
 pub use physics::{PhysicsOptions, SettleReport, SimScene};
 pub use push::{PushParams, PushPlan};
 pub use robot::Robot;

@@ -23,7 +23,7 @@
 //! seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
-use super::backend::TrialRun;
+use super::model::TrialRun;
 use super::measure::{Render, Renderer};
 use super::physics::{DT, SimScene, World};
 use super::robot::{Mount, Robot};

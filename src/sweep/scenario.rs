@@ -96,7 +96,8 @@ impl PushSettings {
         o.push.push_distance = self.distance as f32;
         o.push.speed = self.speed as f32;
         o.push.hold = self.hold as f32;
-        o.model = crate::sim::PhysicsModel { backend: self.backend, leaf_model: self.leaf_model };
+        // `Scenario::validate` refuses a pair that is no physics model before any cell runs.
+        o.model = crate::sim::PhysicsModel::new(self.backend, self.leaf_model).unwrap_or_default();
         o.progress = false;
         o
     }
@@ -302,7 +303,7 @@ impl Scenario {
         let p = &self.push;
         p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None).validate().map_err(keyed)?;
         if p.enabled {
-            crate::sim::PhysicsModel { backend: p.backend, leaf_model: p.leaf_model }.check().map_err(keyed)?;
+            crate::sim::PhysicsModel::new(p.backend, p.leaf_model).map_err(keyed)?;
         }
         if self.train.epochs == Some(0) {
             bail!("field `train.epochs`: must be at least 1 (leave it out for the preset's)");

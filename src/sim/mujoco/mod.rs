@@ -91,7 +91,7 @@ impl Default for MjSettle {
     }
 }
 
-pub use super::backend::FingerDrive;
+pub use super::model::FingerDrive;
 
 /// MuJoCo backend settings.
 #[derive(Clone, Copy, Debug, PartialEq)]

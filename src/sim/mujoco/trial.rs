@@ -3,7 +3,7 @@
 //! and a blow-up check after every step.
 
 use super::{BAD_WARNINGS, Data, MjScene, body_pose, rot_at};
-use crate::sim::backend::TrialRun;
+use crate::sim::model::TrialRun;
 use crate::sim::physics::SimScene;
 use crate::sim::push::{FingerPath, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PushParams, PushPlan};
 use crate::sim::robot::{Mount, Robot};

@@ -142,32 +142,67 @@ impl FromStr for FingerDrive {
     }
 }
 
-/// A backend and a leaf model together: one physics model of the benchmark.
+/// One physics model of the benchmark: an engine with a leaf model. Only the combinations that
+/// exist are variants (MuJoCo runs leaf chains only), so an impossible pair cannot be built;
+/// [`PhysicsModel::new`] refuses it where the engine and leaf model are chosen separately.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub struct PhysicsModel {
-    /// Engine.
-    pub backend: Backend,
-    /// Leaf model.
-    pub leaf_model: LeafModel,
+pub enum PhysicsModel {
+    /// Rapier with rigid leaf chains (the default).
+    #[default]
+    RapierChain,
+    /// Rapier with soft-body blades on the chains' sprung petioles.
+    RapierSoft,
+    /// MuJoCo with the same leaf chains (cargo feature `mujoco`).
+    MujocoChain,
 }
 
 impl PhysicsModel {
+    /// Every physics model, whether this build has it or not.
+    pub const ALL: [PhysicsModel; 3] = [PhysicsModel::RapierChain, PhysicsModel::RapierSoft, PhysicsModel::MujocoChain];
+
     /// The labels of the models there are (whether this build has them or not); a bare backend
     /// name also parses, as its chain model.
     pub const LABELS: [&str; 3] = ["rapier-chain", "rapier-soft", "mujoco-chain"];
 
-    /// Checks the combination is one this build can run.
-    pub fn check(&self) -> Result<(), SettingError> {
-        if self.backend == Backend::Mujoco && self.leaf_model == LeafModel::Soft {
-            return Err(SettingError::new(
-                Setting::LeafModel,
-                "soft: soft-body leaves are a Rapier model (MuJoCo runs leaf chains)",
-            ));
+    /// The model of `backend` with `leaf_model`, if that pair exists and this build runs it.
+    pub fn new(backend: Backend, leaf_model: LeafModel) -> Result<Self, SettingError> {
+        let m = match (backend, leaf_model) {
+            (Backend::Rapier, LeafModel::Chain) => PhysicsModel::RapierChain,
+            (Backend::Rapier, LeafModel::Soft) => PhysicsModel::RapierSoft,
+            (Backend::Mujoco, LeafModel::Chain) => PhysicsModel::MujocoChain,
+            (Backend::Mujoco, LeafModel::Soft) => {
+                return Err(SettingError::new(
+                    Setting::LeafModel,
+                    "soft: soft-body leaves are a Rapier model (MuJoCo runs leaf chains)",
+                ));
+            }
+        };
+        m.check_available()?;
+        Ok(m)
+    }
+
+    /// The engine.
+    pub fn backend(self) -> Backend {
+        match self {
+            PhysicsModel::RapierChain | PhysicsModel::RapierSoft => Backend::Rapier,
+            PhysicsModel::MujocoChain => Backend::Mujoco,
         }
-        if !self.backend.available() {
+    }
+
+    /// The leaf model.
+    pub fn leaf_model(self) -> LeafModel {
+        match self {
+            PhysicsModel::RapierChain | PhysicsModel::MujocoChain => LeafModel::Chain,
+            PhysicsModel::RapierSoft => LeafModel::Soft,
+        }
+    }
+
+    /// Refuses a model whose engine this build lacks.
+    pub fn check_available(self) -> Result<(), SettingError> {
+        if !self.backend().available() {
             return Err(SettingError::new(
                 Setting::Backend,
-                format!("{}: this build has no MuJoCo backend (rebuild with `--features mujoco`)", self.backend),
+                format!("{}: this build has no MuJoCo backend (rebuild with `--features mujoco`)", self.backend()),
             ));
         }
         Ok(())
@@ -175,31 +210,23 @@ impl PhysicsModel {
 
     /// Short label, e.g. `rapier-chain`, used for folder and column names.
     pub fn label(&self) -> String {
-        format!("{}-{}", self.backend, self.leaf_model)
+        format!("{}-{}", self.backend(), self.leaf_model())
     }
 
     /// Every physics model this build can run.
     pub fn available() -> Vec<PhysicsModel> {
-        let mut v = vec![
-            PhysicsModel { backend: Backend::Rapier, leaf_model: LeafModel::Chain },
-            PhysicsModel { backend: Backend::Rapier, leaf_model: LeafModel::Soft },
-        ];
-        if Backend::Mujoco.available() {
-            v.push(PhysicsModel { backend: Backend::Mujoco, leaf_model: LeafModel::Chain });
-        }
-        v
+        Self::ALL.into_iter().filter(|m| m.backend().available()).collect()
     }
 }
 
 impl FromStr for PhysicsModel {
     type Err = UnknownName;
     /// Parses a [`PhysicsModel::label`] (`rapier-chain`, `rapier-soft`, `mujoco-chain`), or a
-    /// bare backend, meaning its chain model. Whether this build runs it is [`PhysicsModel::check`]'s
-    /// business.
+    /// bare backend, meaning its chain model. Whether this build runs it is
+    /// [`PhysicsModel::check_available`]'s business.
     fn from_str(label: &str) -> Result<Self, UnknownName> {
-        let unknown = || UnknownName::new("physics model", label, &Self::LABELS);
-        let (b, l) = label.split_once('-').unwrap_or((label, "chain"));
-        Ok(PhysicsModel { backend: b.parse().map_err(|_| unknown())?, leaf_model: l.parse().map_err(|_| unknown())? })
+        let full = if label.contains('-') { label.to_string() } else { format!("{label}-chain") };
+        Self::ALL.into_iter().find(|m| m.label() == full).ok_or_else(|| UnknownName::new("physics model", label, &Self::LABELS))
     }
 }
 
@@ -256,10 +283,10 @@ mod tests {
 
     #[test]
     fn soft_leaves_in_mujoco_are_refused_as_a_leaf_model() {
-        let m = PhysicsModel { backend: Backend::Mujoco, leaf_model: LeafModel::Soft };
-        assert_eq!(m.check().unwrap_err().setting, Setting::LeafModel);
+        let e = PhysicsModel::new(Backend::Mujoco, LeafModel::Soft).unwrap_err();
+        assert_eq!(e.setting, Setting::LeafModel);
         for m in PhysicsModel::available() {
-            m.check().unwrap();
+            assert_eq!(PhysicsModel::new(m.backend(), m.leaf_model()).unwrap(), m);
         }
     }
 }

@@ -1,0 +1,89 @@
+//! Outputs: the CSV files of a run and its summary table.
+
+use crate::metrics::MeanInterval;
+use crate::util::csv_rows::to_csv;
+use crate::util::text_table::{Align, TextTable};
+use crate::util::write_atomic;
+use anyhow::{Context, Result};
+use std::path::Path;
+use super::*;
+
+
+/// `trials.csv`.
+pub fn trials_csv(rows: &[TrialRow]) -> Result<Vec<u8>> {
+    to_csv(rows)
+}
+
+/// `queries.csv`.
+pub fn queries_csv(rows: &[QueryRow]) -> Result<Vec<u8>> {
+    to_csv(&rows.iter().map(QueryRecord::from).collect::<Vec<_>>())
+}
+
+/// `summary.csv`: one row per ranker; the label–gain correlations (the same for every row) close
+/// each row.
+pub fn summary_csv(rows: &[SummaryRow], c: &LabelCorrelations) -> Result<Vec<u8>> {
+    to_csv(&rows.iter().map(|r| SummaryRecord::new(r, c)).collect::<Vec<_>>())
+}
+
+/// The summary as a terminal table.
+pub fn summary_table(out: &PushOutput) -> String {
+    let ci = |m: Option<MeanInterval>| {
+        m.map(|m| format!("{:.3} [{:.3},{:.3}]", m.mean, m.lo, m.hi)).unwrap_or_else(|| "-".into())
+    };
+    let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+    let mut t = TextTable::new(&[
+        ("ranker", Align::Left),
+        ("queries", Align::Right),
+        ("gain@1", Align::Right),
+        ("gain@2", Align::Right),
+        ("gain@3", Align::Right),
+        ("efficiency", Align::Right),
+        ("success", Align::Right),
+        ("rho", Align::Right),
+    ]);
+    for r in &out.summary {
+        t.row(vec![
+            r.ranker.clone(),
+            r.queries.to_string(),
+            ci(r.gain[0]),
+            ci(r.gain[1]),
+            ci(r.gain[2]),
+            ci(r.efficiency),
+            ci(r.success),
+            f(r.rho_score),
+        ]);
+    }
+    let mut s = t.render();
+    let c = &out.correlations;
+    s += &format!(
+        "label–gain Spearman rho, mean per query (queries): exclusive {} ({}), mass {} ({}), potential {} ({}); pooled over {} pushes: {}, {}, {}\n",
+        f(c.per_query[0]),
+        c.queries[0],
+        f(c.per_query[1]),
+        c.queries[1],
+        f(c.per_query[2]),
+        c.queries[2],
+        out.trials.len() - out.failures,
+        f(c.pooled[0]),
+        f(c.pooled[1]),
+        f(c.pooled[2])
+    );
+    let disp: Vec<f64> = out.settle.iter().map(|(_, r)| r.mean_displacement).collect();
+    s += &format!(
+        "{} pushes ({} blow-ups/unreachable); settle: mean vertex displacement {:.3} mm (worst scene {:.3} mm)\n",
+        out.trials.len(),
+        out.failures,
+        mean(&disp).unwrap_or(0.0) * 1000.0,
+        disp.iter().copied().fold(0.0, f64::max) * 1000.0
+    );
+    s
+}
+
+/// Writes `trials.csv`, `queries.csv` and `summary.csv` into `out` (created if missing).
+pub fn write_outputs(out_dir: &Path, out: &PushOutput) -> Result<()> {
+    std::fs::create_dir_all(out_dir).with_context(|| format!("{}: cannot create", out_dir.display()))?;
+    write_atomic(&out_dir.join("trials.csv"), &trials_csv(&out.trials)?)?;
+    write_atomic(&out_dir.join("queries.csv"), &queries_csv(&out.queries)?)?;
+    write_atomic(&out_dir.join("summary.csv"), &summary_csv(&out.summary, &out.correlations)?)?;
+    Ok(())
+}

@@ -1,0 +1,154 @@
+//! Per-query metrics of a ranker (gain@k, efficiency, regret, success, Spearman agreement) and
+//! their summaries with bootstrap intervals.
+
+use crate::metrics::{RankedCandidate, bootstrap_mean_ci95, predicted_order};
+use std::collections::HashMap;
+use super::*;
+
+/// Spearman's ρ with average ranks for ties; `None` for fewer than 3 pairs or a constant side.
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.len() < 3 || x.iter().chain(y).any(|v| !v.is_finite()) {
+        return None;
+    }
+    let rank = |v: &[f64]| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+        let mut r = vec![0.0; v.len()];
+        let mut i = 0;
+        while i < idx.len() {
+            let mut j = i;
+            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+                j += 1;
+            }
+            let avg = (i + j) as f64 / 2.0 + 1.0;
+            for &k in &idx[i..=j] {
+                r[k] = avg;
+            }
+            i = j + 1;
+        }
+        r
+    };
+    let (rx, ry) = (rank(x), rank(y));
+    let n = rx.len() as f64;
+    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in rx.iter().zip(&ry) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    if sxx <= 0.0 || syy <= 0.0 {
+        return None;
+    }
+    Some(sxy / (sxx * syy).sqrt())
+}
+
+pub(super) fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Per-query rows of one ranker (`scores` None = the sim-oracle).
+pub(super) fn query_rows(
+    name: &str,
+    work: &SceneWork,
+    q: &Query,
+    scores: Option<&[f64]>,
+    gains: &HashMap<usize, (f64, f64)>,
+) -> QueryRow {
+    // gains: candidate index → (gain, u_after) for pushed candidates that did not fail.
+    let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
+    let order: Vec<usize> = match scores {
+        Some(s) => {
+            let rc: Vec<RankedCandidate> = q
+                .candidates
+                .iter()
+                .zip(s)
+                .map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc })
+                .collect();
+            predicted_order(&rc)
+        }
+        None => {
+            let rc: Vec<RankedCandidate> = q
+                .candidates
+                .iter()
+                .enumerate()
+                .map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) })
+                .collect();
+            predicted_order(&rc)
+        }
+    };
+    let picks: Vec<usize> = order.iter().copied().take(3).collect();
+    let mut g = [0.0f64; 3];
+    let mut best_so_far = f64::NEG_INFINITY;
+    for (slot, gk) in g.iter_mut().enumerate() {
+        if let Some(&ci) = picks.get(slot) {
+            best_so_far = best_so_far.max(gain_of(ci));
+        }
+        *gk = if best_so_far.is_finite() { best_so_far } else { 0.0 };
+    }
+    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
+    let u_before = q.before.union();
+    let u_after_top1 = picks.first().and_then(|ci| gains.get(ci)).map(|g| g.1).unwrap_or(u_before);
+    let pushed: Vec<usize> = {
+        let mut v: Vec<usize> = gains.keys().copied().collect();
+        v.sort_unstable();
+        v
+    };
+    let gvec: Vec<f64> = pushed.iter().map(|&ci| gain_of(ci)).collect();
+    let rho_score = scores.and_then(|s| spearman(&pushed.iter().map(|&ci| s[ci]).collect::<Vec<_>>(), &gvec));
+    let label = |f: &dyn Fn(&Candidate) -> f64| {
+        spearman(&pushed.iter().map(|&ci| f(&q.candidates[ci])).collect::<Vec<_>>(), &gvec)
+    };
+    QueryRow {
+        scene: work.index,
+        fruit: q.fruit,
+        direction: q.k,
+        ranker: name.to_string(),
+        u_label: q.u_label,
+        u_before,
+        candidates: q.candidates.len(),
+        pushed: pushed.len(),
+        picks: picks.iter().map(|&ci| q.candidates[ci].leaf).collect(),
+        gain: g,
+        best_gain: best,
+        efficiency: (best >= MIN_BEST_GAIN).then(|| g[0] / best),
+        regret: best - g[0],
+        u_after_top1,
+        success: u_after_top1 < SUCCESS_UNION,
+        rho_score,
+        rho_labels: [label(&|c| c.exclusive), label(&|c| c.mass), label(&|c| c.potential)],
+    }
+}
+
+pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
+    let ci = |v: &[f64]| bootstrap_mean_ci95(v, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED);
+    let gain = std::array::from_fn(|k| ci(&rows.iter().map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let eff: Vec<f64> = rows.iter().filter_map(|r| r.efficiency).collect();
+    let rho: Vec<f64> = rows.iter().filter_map(|r| r.rho_score).collect();
+    SummaryRow {
+        ranker: name.to_string(),
+        queries: rows.len(),
+        gain,
+        efficiency: ci(&eff),
+        efficiency_queries: eff.len(),
+        regret: mean(&rows.iter().map(|r| r.regret).collect::<Vec<_>>()),
+        success: ci(&rows.iter().map(|r| if r.success { 1.0 } else { 0.0 }).collect::<Vec<_>>()),
+        rho_score: mean(&rho),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_handles_ties_and_degenerate_input() {
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]), Some(1.0));
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), Some(-1.0));
+        assert_eq!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
+        assert_eq!(spearman(&[1.0, 2.0], &[1.0, 2.0]), None);
+        let r = spearman(&[1.0, 2.0, 2.0, 4.0], &[1.0, 3.0, 2.0, 4.0]).unwrap();
+        assert!((r - 0.948_683).abs() < 1e-5, "{r}");
+    }
+}
+
