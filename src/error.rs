@@ -30,6 +30,12 @@ pub enum Setting {
     QueriesPerScene,
     /// [`crate::sim::PushParams::push_distance`].
     PushDistance,
+    /// [`crate::sim::PushParams::primitive`].
+    Primitive,
+    /// [`crate::sim::PushParams::max_push`].
+    MaxPush,
+    /// [`crate::sim::PushParams::max_force`].
+    MaxForce,
     /// [`crate::sim::PushParams::speed`].
     Speed,
     /// [`crate::sim::PushParams::approach_speed`].
@@ -75,6 +81,9 @@ impl Setting {
             Setting::MinUnion => "min_union",
             Setting::QueriesPerScene => "queries_per_scene",
             Setting::PushDistance => "push_distance",
+            Setting::Primitive => "primitive",
+            Setting::MaxPush => "max_push",
+            Setting::MaxForce => "max_force",
             Setting::Speed => "speed",
             Setting::ApproachSpeed => "approach_speed",
             Setting::Standoff => "standoff",

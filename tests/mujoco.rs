@@ -15,7 +15,7 @@ use common::{one_leaf_case, one_leaf_scene};
 #[test]
 fn mujoco_single_leaf_push_gains_what_rapier_gains() {
     let s = one_leaf_case(&one_leaf_scene());
-    let params = PushParams::default();
+    let params = PushParams { primitive: sgdor::sim::Primitive::Sweep, ..PushParams::default() };
     let rapier = execute(&s.sim, &s.robot, &s.plan, &params, 3).trial_run(&s.sim);
     assert!(rapier.failure.is_none(), "{:?}", rapier.failure);
     let mj = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
@@ -76,7 +76,7 @@ fn mujoco_settles_onto_the_labelled_geometry() {
 #[test]
 fn mujoco_trials_are_bitwise_reproducible() {
     let s = one_leaf_case(&one_leaf_scene());
-    let params = PushParams::default();
+    let params = PushParams { primitive: sgdor::sim::Primitive::Sweep, ..PushParams::default() };
     let a = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
     let b = MjScene::build(&s.sim, &s.robot, &MjOptions::default()).unwrap();
     assert_eq!(a.mjcf(), b.mjcf());
@@ -117,7 +117,7 @@ fn mujoco_trials_are_bitwise_reproducible() {
 #[test]
 fn mujoco_blow_up_is_a_failure_not_a_result() {
     let s = one_leaf_case(&one_leaf_scene());
-    let params = PushParams::default();
+    let params = PushParams { primitive: sgdor::sim::Primitive::Sweep, ..PushParams::default() };
     // Springs 10⁹ × stiffer at a 50 ms step: the explicit spring integration diverges at once.
     // No settling, so the divergence happens in the trial itself.
     let wild = MjOptions {

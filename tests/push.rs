@@ -5,7 +5,7 @@ use parry3d::math::Vec3;
 use sgdor::cloud::{CloudConfig, sample_scene};
 use sgdor::occlusion::{LabelParams, label_zbuffer};
 use sgdor::sim::measure::Renderer;
-use sgdor::sim::push::{PushParams, execute, plan_push, retract};
+use sgdor::sim::push::{PushParams, StopReason, execute, execute_primitive, plan_push, retract};
 use sgdor::sim::trials::{PushOptions, run_push, trials_csv};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene};
 use std::process::Command;
@@ -38,7 +38,7 @@ fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {
     let over = r.render(&sim, &sim.world, 2, d, Some(robot.tip_pose(c + d * 0.2, robot.tip_rotation(-d)))).unwrap();
     assert!(over.robot_share() > 0.02, "finger over the fruit covers {}", over.robot_share());
     assert_eq!(over.union_px, before.union_px);
-    let params = PushParams::default();
+    let params = PushParams { primitive: sgdor::sim::Primitive::Sweep, ..PushParams::default() };
     let plan = plan_push(&r, &before, 2, d, 3, &robot, &params).expect("the leaf is in view");
     assert!(plan.sweep.dot(d).abs() < 1e-4, "the sweep lies in the view plane");
     let mut run = execute(&sim, &robot, &plan, &params, 3);
@@ -125,6 +125,63 @@ fn pushes_are_reproducible_finite_and_oracle_beats_random() {
     }
 }
 
+/// The single-leaf scene pushed with the hold primitive, `params` changed by `set`, with the
+/// physics options `physics`; returns (exclusive, gain, run).
+fn hold_one_leaf(set: impl Fn(&mut PushParams), physics: PhysicsOptions) -> (f64, f64, sgdor::sim::TrialRun) {
+    let scene = one_leaf_scene();
+    let cfg = CloudConfig::default();
+    let cloud = sample_scene(&scene, &cfg);
+    let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
+    let f = &labels.fruits[0];
+    let leaf = &f.candidates[0];
+    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+    let robot = Robot::finger().unwrap();
+    let sim = SimScene::build(&scene, &robot, &physics).unwrap();
+    let r = Renderer::new(&sim, &robot, &cfg);
+    let d = f.frame.direction(k);
+    let before = r.render(&sim, &sim.world, 2, d, None).unwrap();
+    let mut params = PushParams::default();
+    set(&mut params);
+    assert_eq!(params.primitive, sgdor::sim::Primitive::Hold, "hold is the default primitive");
+    let plan = plan_push(&r, &before, 2, d, 3, &robot, &params).expect("the leaf is in view");
+    let run = execute_primitive(&sim, &r, &robot, &plan, &params, 3, 2).trial_run(&sim);
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    let after = r.render_posed(&sim, &run.posed, 2, d, Some(run.robot_pose)).unwrap();
+    (leaf.exclusive[k] as f64, before.union() - after.union(), run)
+}
+
+#[test]
+fn push_and_hold_clears_a_single_leaf_and_holds_it_for_any_max_push() {
+    for max_push in [0.1f32, 0.3] {
+        let (excl, gain, run) = hold_one_leaf(|p| p.max_push = max_push, PhysicsOptions::default());
+        eprintln!(
+            "hold, max push {max_push}: exclusive {excl:.3}, gain {gain:.3}, stop {:?}, travel {:.1} mm, final joint {:?}°, peak force {:.3} N",
+            run.stop,
+            run.travel * 1000.0,
+            run.final_joint_deg,
+            run.peak_force
+        );
+        assert_eq!(run.stop, StopReason::Clear, "max push {max_push}");
+        assert!(run.travel < max_push, "travel {} reached the limit {max_push}", run.travel);
+        assert!(gain >= 0.9 * excl, "max push {max_push}: gain {gain:.3} < 0.9 × exclusive {excl:.3}");
+    }
+}
+
+#[test]
+fn a_very_stiff_leaf_stops_the_hold_on_the_force_limit() {
+    // Springs a thousand times stiffer than the default leaf's (sag 0.1 mrad instead of ~0.1 rad).
+    let physics = PhysicsOptions { leaf_sag_rad: 1e-4, ..PhysicsOptions::default() };
+    let (_, _, run) = hold_one_leaf(|p| p.max_force = 0.5, physics);
+    eprintln!(
+        "stiff leaf: stop {:?}, travel {:.1} mm, peak force {:.3} N",
+        run.stop,
+        run.travel * 1000.0,
+        run.peak_force
+    );
+    assert_eq!(run.stop, StopReason::MaxForce);
+    assert!(run.peak_force > 0.5);
+}
+
 #[test]
 fn bad_input_gives_one_line_errors() {
     let t = tempfile::tempdir().unwrap();
@@ -145,6 +202,13 @@ fn bad_input_gives_one_line_errors() {
         "--push-distance: -0.01 must be positive",
     );
     check(&["push", d, "--ranker", "random", "--out", o, "--speed", "0"], "--speed: 0 must be positive");
+    check(&["push", d, "--ranker", "random", "--out", o, "--max-push", "0"], "--max-push: 0 must be positive");
+    check(&["push", d, "--ranker", "random", "--out", o, "--max-force=-1"], "--max-force: -1 must be positive");
+    check(&["push", d, "--ranker", "random", "--out", o, "--primitive", "poke"], "--primitive");
+    check(
+        &["push", d, "--ranker", "random", "--out", o, "--primitive", "hold", "--leaf-model", "soft"],
+        "--primitive: hold: rapier-soft runs the sweep primitive only so far",
+    );
     check(&["push", d, "--ranker", "random", "--out", o, "--queries", "0"], "--queries: must be at least 1");
     check(&["push", d, "--ranker", "random:x", "--out", o], "--ranker: random:x: seed `x`");
     // A URDF without the named tip link, and one whose tip is a mesh.

@@ -15,7 +15,8 @@ fn project(csv: &[u8], header: &[String]) -> Vec<Vec<String>> {
     let mut r = csv::Reader::from_reader(csv);
     let names: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
     let col = |n: &str| names.iter().position(|h| h == n);
-    let idx: Vec<usize> = header.iter().map(|h| col(h).unwrap_or_else(|| panic!("no column {h} in {names:?}"))).collect();
+    let idx: Vec<usize> =
+        header.iter().map(|h| col(h).unwrap_or_else(|| panic!("no column {h} in {names:?}"))).collect();
     let step = col("step");
     r.records()
         .map(|rec| rec.unwrap())
@@ -27,7 +28,7 @@ fn project(csv: &[u8], header: &[String]) -> Vec<Vec<String>> {
 fn check(ds: &Path, out: &Path, fixture: &str, extra: &[&str]) {
     let ds_s = ds.to_str().unwrap();
     let out_s = out.to_str().unwrap();
-    let mut args = vec!["push", ds_s, "--ranker", "oracle-exclusive", "--ranker", "random"];
+    let mut args = vec!["push", ds_s, "--ranker", "oracle-exclusive", "--ranker", "random", "--primitive", "sweep"];
     args.extend_from_slice(extra);
     args.extend_from_slice(&["--out", out_s]);
     let o = sgdor(&args);

@@ -4,7 +4,7 @@
 
 use crate::dataset::{GenerateOptions, generate_dataset};
 use crate::sim::trials::{PushOptions, prepare, run_model};
-use crate::sim::{FingerDrive, PhysicsModel};
+use crate::sim::{FingerDrive, PhysicsModel, Primitive};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
@@ -38,6 +38,8 @@ impl PushBenchOptions {
 pub struct PushBench {
     /// The physics model timed.
     pub model: String,
+    /// The push primitive of the trials.
+    pub primitive: Primitive,
     /// Scenes.
     pub scenes: u32,
     /// Pushes simulated and measured.
@@ -69,8 +71,9 @@ impl std::fmt::Display for PushBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "push {}: {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups{}; {} trials with a non-finite value; settle displacement {:.3} mm; mean gain {:.3}",
+            "push {} ({}): {} trials on {} scenes in {:.2} s on {} threads: {:.1} trials/s ({:.0} steps/trial, {:.0} steps/s); setup {:.2} s ({:.2} s/scene); {} blow-ups{}; {} trials with a non-finite value; settle displacement {:.3} mm; mean gain {:.3}",
             self.model,
+            self.primitive,
             self.trials,
             self.scenes,
             self.trial_seconds,
@@ -108,6 +111,9 @@ pub fn bench_push(opts: &PushBenchOptions) -> Result<Vec<PushBench>> {
     generate_dataset(&GenerateOptions::new(ds.clone(), opts.scenes, opts.seed))?;
     let mut o = PushOptions::new(ds, vec!["oracle-exclusive".into()]);
     o.queries_per_scene = Some(opts.queries);
+    // Every model runs the same prepared trials, so one primitive for all: push and hold where
+    // every model asked for runs it, else the sweep.
+    o.push.primitive = if models.iter().all(|m| m.runs(Primitive::Hold)) { Primitive::Hold } else { Primitive::Sweep };
     o.robot = opts.robot.clone();
     #[cfg(feature = "mujoco")]
     {
@@ -160,6 +166,7 @@ pub fn bench_push(opts: &PushBenchOptions) -> Result<Vec<PushBench>> {
         }
         benches.push(PushBench {
             model: m.label(),
+            primitive: o.push.primitive,
             scenes: opts.scenes,
             trials: out.trials.len(),
             failures: out.failures,

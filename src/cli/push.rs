@@ -8,6 +8,7 @@ use sgdor::dataset::SplitChoice;
 use sgdor::occlusion::LabelVariant;
 use sgdor::report::plots::draw_comparison;
 use sgdor::sim::compare::{compare_models, comparison_table, write_comparison};
+use sgdor::sim::push::{DEFAULT_MAX_FORCE, Primitive};
 use sgdor::sim::robot::DEFAULT_TIP_LINK;
 use sgdor::sim::trials::{run_push, summary_table, write_outputs};
 use sgdor::sim::{Backend, FingerDrive, LeafModel, PhysicsModel, PushOptions, PushParams};
@@ -47,7 +48,20 @@ pub struct TrialArgs {
     /// Name of the robot's tip link.
     #[arg(long, default_value = DEFAULT_TIP_LINK)]
     tip_link: String,
-    /// Sweep length past the target point, metres.
+    /// Push primitive: hold (push and hold until the leaf clears the fruit in view, the force
+    /// limit or --max-push stops it) or sweep (v1: a straight sweep of --push-distance). Default:
+    /// hold for rapier-chain; sweep for the models that do not run hold yet (soft leaves, MuJoCo)
+    /// and for compare-backends.
+    #[arg(long, value_parser = one_of::<Primitive>(Primitive::ALL.map(|p| p.name())))]
+    primitive: Option<Primitive>,
+    /// Hold primitive: longest travel of the finger from its start beside the leaf, metres.
+    #[arg(long, default_value_t = 0.15)]
+    max_push: f32,
+    /// Hold primitive: the finger stops when its contact force exceeds this, newtons (a
+    /// leaf-safety limit).
+    #[arg(long, default_value_t = DEFAULT_MAX_FORCE)]
+    max_force: f32,
+    /// Sweep primitive: sweep length past the target point, metres.
     #[arg(long, default_value_t = 0.06)]
     push_distance: f32,
     /// Sweep speed, m/s.
@@ -81,8 +95,9 @@ pub(super) fn check_finger(finger: FingerDrive) -> Result<()> {
 }
 
 impl TrialArgs {
-    /// The library options these flags select (physics model: the default).
-    fn options(&self) -> Result<PushOptions> {
+    /// The library options these flags select (physics model: the default; primitive: the
+    /// one named, else `default_primitive`).
+    fn options(&self, default_primitive: Primitive) -> Result<PushOptions> {
         let mut o = PushOptions::new(self.dir.clone(), self.rankers.clone());
         o.split = self.split;
         o.variant = self.variant;
@@ -92,6 +107,9 @@ impl TrialArgs {
         o.robot = self.robot.clone();
         o.tip_link = self.tip_link.clone();
         o.push = PushParams {
+            primitive: self.primitive.unwrap_or(default_primitive),
+            max_push: self.max_push,
+            max_force: self.max_force,
             push_distance: self.push_distance,
             speed: self.speed,
             hold: self.hold,
@@ -124,8 +142,10 @@ pub struct PushArgs {
 impl PushArgs {
     /// Runs the trials, writes the CSVs and prints the summary table.
     pub fn run(self) -> Result<()> {
-        let mut opts = self.trial.options()?;
-        opts.model = PhysicsModel::new(self.backend, self.leaf_model)?;
+        let model = PhysicsModel::new(self.backend, self.leaf_model)?;
+        let mut opts = self.trial.options(model.default_primitive())?;
+        opts.model = model;
+        opts.model.check_primitive(opts.push.primitive)?;
         let out = run_push(&opts)?;
         write_outputs(&self.trial.out, &out)?;
         print!("{}", summary_table(&out));
@@ -167,7 +187,8 @@ pub struct CompareArgs {
 impl CompareArgs {
     /// Runs the comparison, writes its CSVs and plots, prints its table.
     pub fn run(self) -> Result<()> {
-        let opts = self.trial.options()?;
+        // The sweep until every engine runs push and hold (MuJoCo and soft leaves do not yet).
+        let opts = self.trial.options(Primitive::Sweep)?;
         let models = models_or_all(&self.models)?;
         let c = compare_models(&opts, &models)?;
         write_comparison(&self.trial.out, &c)?;

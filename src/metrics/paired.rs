@@ -404,7 +404,7 @@ pub struct RankerQueries<Q, const M: usize> {
 }
 
 /// One line of `pairs.csv`: rankers a and b compared on one metric (Δ = a − b).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairRow {
     /// Ranker a.
     pub ranker_a: String,

@@ -3,9 +3,10 @@
 //! ([`super::mujoco::MjScene`]). [`build_engine`] prepares the one a [`PhysicsModel`] names for a
 //! settled scene; the trials then only call [`Engine::push`] and [`Engine::settle_report`].
 
+use super::measure::Renderer;
 use super::model::{PhysicsModel, TrialRun};
 use super::physics::{SettleReport, SimScene};
-use super::push::{PushParams, PushPlan, execute};
+use super::push::{PushParams, PushPlan, execute_primitive};
 use super::robot::Robot;
 use anyhow::{Context, Result};
 
@@ -17,9 +18,28 @@ pub trait Engine: Send + Sync {
     /// How well this engine's settled scene reproduces the labelled geometry.
     fn settle_report(&self, sim: &SimScene) -> SettleReport;
 
-    /// Runs `plan` pushing `leaf` for `fruit` from the settled state and reports what it left.
-    fn push(&self, sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32, fruit: u32)
-    -> TrialRun;
+    /// Runs `task` from the settled state and reports what it left.
+    fn push(&self, task: &PushTask) -> TrialRun;
+}
+
+/// One push to run: the settled scene, its renderer (for the hold primitive's stop check), the
+/// robot, the plan and its settings, the pushed leaf and the fruit it is pushed for.
+#[derive(Clone, Copy)]
+pub struct PushTask<'a> {
+    /// The settled scene.
+    pub sim: &'a SimScene,
+    /// Its renderer.
+    pub renderer: &'a Renderer,
+    /// The robot.
+    pub robot: &'a Robot,
+    /// The plan.
+    pub plan: &'a PushPlan,
+    /// Push settings (primitive included).
+    pub params: &'a PushParams,
+    /// The pushed leaf.
+    pub leaf: u32,
+    /// The fruit.
+    pub fruit: u32,
 }
 
 /// Rapier with rigid leaf chains: the settled world of [`SimScene`] itself, cloned per push.
@@ -35,16 +55,8 @@ impl Engine for RapierChain {
         sim.settle
     }
 
-    fn push(
-        &self,
-        sim: &SimScene,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        _fruit: u32,
-    ) -> TrialRun {
-        execute(sim, robot, plan, params, leaf).trial_run(sim)
+    fn push(&self, t: &PushTask) -> TrialRun {
+        execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit).trial_run(t.sim)
     }
 }
 
@@ -57,16 +69,8 @@ impl Engine for super::soft::SoftScene {
         sim.settle
     }
 
-    fn push(
-        &self,
-        sim: &SimScene,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        fruit: u32,
-    ) -> TrialRun {
-        self.execute(sim, robot, plan, params, leaf, fruit)
+    fn push(&self, t: &PushTask) -> TrialRun {
+        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf, t.fruit)
     }
 }
 
@@ -80,16 +84,8 @@ impl Engine for super::mujoco::MjScene {
         *self.settle_report()
     }
 
-    fn push(
-        &self,
-        sim: &SimScene,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        _fruit: u32,
-    ) -> TrialRun {
-        self.execute(sim, robot, plan, params, leaf)
+    fn push(&self, t: &PushTask) -> TrialRun {
+        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf)
     }
 }
 

@@ -245,4 +245,36 @@ impl Renderer {
         }
         Ok(r)
     }
+
+    /// Share of fruit `fruit`'s settled silhouette along `d` that leaf `leaf`, posed at
+    /// `vertices`, covers when it is the only occluder: the labels' z-buffer renderer on that one
+    /// leaf, the push-and-hold primitive's stop check ([`super::push::execute_hold`]).
+    pub fn leaf_cover(&self, sim: &SimScene, leaf: u32, vertices: &[Vec3], fruit: u32, d: Vec3) -> Result<f64> {
+        let (Some(f), Some(l)) = (sim.scene.organs.get(fruit as usize), sim.scene.organs.get(leaf as usize)) else {
+            anyhow::bail!("no organ {fruit} or {leaf} in the scene");
+        };
+        let mut cloud = PointCloud::default();
+        let mut push = |id: u32, class: u8, pts: &mut dyn Iterator<Item = Vec3>| {
+            for p in pts {
+                cloud.points.push(p.to_array());
+                cloud.instance.push(id);
+                cloud.class.push(class);
+                cloud.shoot.push(0);
+            }
+        };
+        push(fruit, f.class.id(), &mut self.settled_points[fruit as usize].iter().copied());
+        let org = posed_organ(l, vertices.to_vec());
+        let pts = sample_organ(&org, &self.cloud, organ_seed(sim.scene.seed, leaf));
+        push(leaf, l.class.id(), &mut pts.into_iter().map(|(p, _)| p));
+        let vs = VoxelScene::new(&self.scene, &cloud, self.params.voxel_size)?;
+        let view = zbuffer_view_along(&self.scene, &vs, &self.params, fruit, d)?;
+        let (mut silhouette, mut covered) = (0u32, 0u32);
+        for p in view.pixels.iter().flatten() {
+            silhouette += 1;
+            if p.contains(&leaf) {
+                covered += 1;
+            }
+        }
+        Ok(frac(covered, silhouette))
+    }
 }

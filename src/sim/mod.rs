@@ -16,11 +16,11 @@
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
 //! * [`compare`]: the same trials under several physics models, and their agreement.
 
-pub mod model;
 pub mod compare;
 pub mod engine;
 pub mod leaf;
 pub mod measure;
+pub mod model;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
 pub mod physics;
@@ -32,6 +32,6 @@ pub mod trials;
 pub use engine::{Engine, EngineOptions, RapierChain, build_engine};
 pub use model::{Backend, FingerDrive, LeafModel, PhysicsModel, TrialRun};
 pub use physics::{PhysicsOptions, SettleReport, SimScene};
-pub use push::{PushParams, PushPlan};
+pub use push::{Primitive, PushParams, PushPlan, StopReason};
 pub use robot::Robot;
 pub use trials::{PushOptions, PushOutput, run_push};

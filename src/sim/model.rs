@@ -213,6 +213,33 @@ impl PhysicsModel {
         format!("{}-{}", self.backend(), self.leaf_model())
     }
 
+    /// Whether this model runs `primitive`: the push-and-hold stop check is implemented for
+    /// Rapier's leaf chains only so far; every model runs the sweep.
+    pub fn runs(self, primitive: super::push::Primitive) -> bool {
+        self == PhysicsModel::RapierChain || primitive == super::push::Primitive::Sweep
+    }
+
+    /// The primitive a run of this model uses unless told: push and hold where the model runs it,
+    /// else the sweep.
+    pub fn default_primitive(self) -> super::push::Primitive {
+        if self.runs(super::push::Primitive::Hold) {
+            super::push::Primitive::Hold
+        } else {
+            super::push::Primitive::Sweep
+        }
+    }
+
+    /// Refuses a model that does not run `primitive`.
+    pub fn check_primitive(self, primitive: super::push::Primitive) -> Result<(), SettingError> {
+        if self.runs(primitive) {
+            return Ok(());
+        }
+        Err(SettingError::new(
+            Setting::Primitive,
+            format!("{primitive}: {} runs the sweep primitive only so far (use `sweep`)", self.label()),
+        ))
+    }
+
     /// Every physics model this build can run.
     pub fn available() -> Vec<PhysicsModel> {
         Self::ALL.into_iter().filter(|m| m.backend().available()).collect()
@@ -226,7 +253,10 @@ impl FromStr for PhysicsModel {
     /// [`PhysicsModel::check_available`]'s business.
     fn from_str(label: &str) -> Result<Self, UnknownName> {
         let full = if label.contains('-') { label.to_string() } else { format!("{label}-chain") };
-        Self::ALL.into_iter().find(|m| m.label() == full).ok_or_else(|| UnknownName::new("physics model", label, &Self::LABELS))
+        Self::ALL
+            .into_iter()
+            .find(|m| m.label() == full)
+            .ok_or_else(|| UnknownName::new("physics model", label, &Self::LABELS))
     }
 }
 
@@ -252,6 +282,15 @@ pub struct TrialRun {
     /// Soft leaves only: peak edge stress of the pushed leaf relative to its tear threshold (a
     /// leaf-damage proxy; ≥ 1 means the blade would tear).
     pub peak_stress: Option<f32>,
+    /// Why the finger stopped.
+    pub stop: super::push::StopReason,
+    /// Travel of the finger along the sweep direction from its start beside the leaf, metres.
+    pub travel: f32,
+    /// The pushed leaf's largest joint rotation from its settled pose at the end of the hold,
+    /// degrees; `None` where the engine does not track it (soft leaves, MuJoCo).
+    pub final_joint_deg: Option<f32>,
+    /// Largest robot contact force of a step (impulse over the step), newtons.
+    pub peak_force: f32,
 }
 
 #[cfg(test)]

@@ -23,8 +23,8 @@
 //! seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
-use super::model::TrialRun;
 use super::measure::{Render, Renderer};
+use super::model::TrialRun;
 use super::physics::{DT, SimScene, World};
 use super::robot::{Mount, Robot};
 use crate::error::{Setting, SettingError};
@@ -36,9 +36,100 @@ pub const MAX_LINEAR_SPEED: f32 = 10.0;
 /// Blow-up bound on any body's angular speed, rad/s.
 pub const MAX_ANGULAR_SPEED: f32 = 300.0;
 
+/// Control rate of the push-and-hold stop check, Hz (every 4th physics step at 240 Hz): the rate
+/// of a camera a real robot could check the view with.
+pub const CONTROL_HZ: f32 = 60.0;
+/// A pushed leaf covering at most this share of the fruit's silhouette no longer covers it (one
+/// pixel in a hundred: splatting leaves stray edge pixels that no push removes).
+pub const CLEAR_SHARE: f64 = 0.01;
+/// Default leaf-safety force limit, newtons: see [`PushParams::max_force`].
+pub const DEFAULT_MAX_FORCE: f32 = 2.0;
+
+/// How the finger pushes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Primitive {
+    /// Push and hold until clear: after the approach the finger moves along the sweep direction
+    /// while the pushed leaf still covers the fruit in the view (checked at [`CONTROL_HZ`] on the
+    /// posed geometry), and stops when it no longer does, when the travel reaches
+    /// [`PushParams::max_push`], or when the robot's contact force exceeds
+    /// [`PushParams::max_force`]; then it holds and the view is measured while holding.
+    #[default]
+    Hold,
+    /// The v1 straight sweep: `push_distance` beyond the target point, then the hold.
+    Sweep,
+}
+
+impl Primitive {
+    /// Every primitive.
+    pub const ALL: [Primitive; 2] = [Primitive::Hold, Primitive::Sweep];
+
+    /// Name as written on the command line and in scenarios.
+    pub fn name(self) -> &'static str {
+        match self {
+            Primitive::Hold => "hold",
+            Primitive::Sweep => "sweep",
+        }
+    }
+}
+
+impl std::fmt::Display for Primitive {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Primitive {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| crate::error::UnknownName::new("primitive", s, &Self::ALL.map(Self::name)))
+    }
+}
+
+/// Why a push stopped moving the finger.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// The sweep primitive's path ended.
+    #[default]
+    SweepEnd,
+    /// Hold: the pushed leaf no longer covers the fruit in view.
+    Clear,
+    /// Hold: the travel reached `max_push`.
+    MaxPush,
+    /// Hold: the robot's contact force exceeded `max_force`.
+    MaxForce,
+}
+
+impl StopReason {
+    /// Name as written in `trials.csv`.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::SweepEnd => "sweep-end",
+            StopReason::Clear => "clear",
+            StopReason::MaxPush => "max-push",
+            StopReason::MaxForce => "max-force",
+        }
+    }
+}
+
 /// Push settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PushParams {
+    /// How the finger pushes.
+    pub primitive: Primitive,
+    /// Hold primitive: the longest travel along the sweep direction from the start beside the
+    /// leaf edge, metres (default 0.15).
+    pub max_push: f32,
+    /// Hold primitive: the finger stops when its contact force (largest contact impulse of a step
+    /// over the step) exceeds this, newtons. A leaf-safety limit; the default 2 N is a chosen
+    /// value, not a measured leaf strength: it lies above the forces the hold primitive needs to
+    /// swing a leaf of the default canopy aside (its pushes that clear stay below it) and below
+    /// the several newtons a stem or a fruit pushes back with (docs/design.md#push-and-hold).
+    pub max_force: f32,
     /// Sweep length beyond the target point, metres (default 6 cm).
     pub push_distance: f32,
     /// Sweep speed, m/s.
@@ -55,7 +146,17 @@ pub struct PushParams {
 
 impl Default for PushParams {
     fn default() -> Self {
-        Self { push_distance: 0.06, speed: 0.15, approach_speed: 0.25, standoff: 0.05, hold: 0.25, clearance: 0.004 }
+        Self {
+            primitive: Primitive::Hold,
+            max_push: 0.15,
+            max_force: DEFAULT_MAX_FORCE,
+            push_distance: 0.06,
+            speed: 0.15,
+            approach_speed: 0.25,
+            standoff: 0.05,
+            hold: 0.25,
+            clearance: 0.004,
+        }
     }
 }
 
@@ -66,6 +167,8 @@ impl PushParams {
             (Setting::PushDistance, self.push_distance),
             (Setting::Speed, self.speed),
             (Setting::ApproachSpeed, self.approach_speed),
+            (Setting::MaxPush, self.max_push),
+            (Setting::MaxForce, self.max_force),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SettingError::new(setting, format!("{v} must be positive")));
@@ -114,6 +217,14 @@ pub struct PushRun {
     pub steps: usize,
     /// Robot tip-link pose at the end.
     pub robot_pose: Pose,
+    /// Why the finger stopped.
+    pub stop: StopReason,
+    /// Travel of the finger along the sweep direction from the start beside the leaf, metres.
+    pub travel: f32,
+    /// Largest robot contact force of a step (impulse over the step), newtons.
+    pub peak_force: f32,
+    /// The pushed leaf's largest joint rotation from its settled pose at the end, degrees.
+    pub final_joint_deg: f32,
 }
 
 impl PushRun {
@@ -134,6 +245,10 @@ impl PushRun {
             touched: self.touched,
             steps: self.steps,
             peak_stress: None,
+            stop: self.stop,
+            travel: self.travel,
+            final_joint_deg: Some(self.final_joint_deg),
+            peak_force: self.peak_force,
         }
     }
 }
@@ -212,7 +327,11 @@ pub fn plan_push(
     }
     let back = last + robot.contact_radius + params.clearance;
     let (su, sv) = (cu - dir.0 * back, cv - dir.1 * back);
-    let (eu, ev) = (cu + dir.0 * params.push_distance, cv + dir.1 * params.push_distance);
+    let (eu, ev) = match params.primitive {
+        Primitive::Sweep => (cu + dir.0 * params.push_distance, cv + dir.1 * params.push_distance),
+        // The hold primitive's farthest point: `max_push` of travel from the start.
+        Primitive::Hold => (su + dir.0 * params.max_push, sv + dir.1 * params.max_push),
+    };
     let rotation = robot.tip_rotation(-d);
     let pointing = rotation * Vec3::Z;
     let depth = if pointing.dot(-d) > 0.9 {
@@ -397,25 +516,13 @@ fn drive(
     (None, max_impulse, max_joint, touched, steps)
 }
 
-/// Executes a plan on a clone of the settled world.
+/// Executes a plan on a clone of the settled world with the v1 sweep (whatever
+/// `params.primitive` says; [`execute_primitive`] dispatches on it).
 pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32) -> PushRun {
     let mut world = sim.world.clone();
     let rot = plan.rotation;
-    let end_pose = robot.tip_pose(plan.waypoints[2], rot);
-    if let Mount::Gantry(g) = &robot.mount {
-        for w in plan.waypoints {
-            if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
-                return PushRun {
-                    world,
-                    failure: Some(format!("unreachable: {e}")),
-                    max_impulse: 0.0,
-                    max_joint_deg: 0.0,
-                    touched: false,
-                    steps: 0,
-                    robot_pose: end_pose,
-                };
-            }
-        }
+    if let Some(reason) = unreachable(robot, plan) {
+        return failed(world, robot, plan, reason);
     }
     let start = robot.tip_pose(plan.waypoints[0], rot);
     if let Some(b) = world.bodies.get_mut(sim.robot_body) {
@@ -426,7 +533,172 @@ pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushPara
     let (failure, max_impulse, max_joint_deg, touched, steps) =
         drive(sim, &mut world, robot, rot, &path, params.hold, Some(leaf));
     let robot_pose = *world.bodies[sim.robot_body].position();
-    PushRun { world, failure, max_impulse, max_joint_deg, touched, steps, robot_pose }
+    let final_joint_deg = sim.max_joint_angle_deg(&world, leaf);
+    PushRun {
+        world,
+        failure,
+        max_impulse,
+        max_joint_deg,
+        touched,
+        steps,
+        robot_pose,
+        stop: StopReason::SweepEnd,
+        travel: (plan.waypoints[2] - plan.waypoints[1]).length(),
+        peak_force: max_impulse / DT,
+        final_joint_deg,
+    }
+}
+
+/// Why a gantry cannot reach one of the plan's waypoints, if it cannot.
+fn unreachable(robot: &Robot, plan: &PushPlan) -> Option<String> {
+    let Mount::Gantry(g) = &robot.mount else { return None };
+    plan.waypoints
+        .iter()
+        .find_map(|&w| g.solve(robot.tip_pose(w, plan.rotation).translation).err())
+        .map(|e| format!("unreachable: {e}"))
+}
+
+/// A run that failed before the first step.
+fn failed(world: World, robot: &Robot, plan: &PushPlan, reason: String) -> PushRun {
+    PushRun {
+        world,
+        failure: Some(reason),
+        max_impulse: 0.0,
+        max_joint_deg: 0.0,
+        touched: false,
+        steps: 0,
+        robot_pose: robot.tip_pose(plan.waypoints[2], plan.rotation),
+        stop: StopReason::SweepEnd,
+        travel: 0.0,
+        peak_force: 0.0,
+        final_joint_deg: 0.0,
+    }
+}
+
+/// Executes `plan` with `params.primitive`: [`execute`] for the sweep, [`execute_hold`] for push
+/// and hold.
+pub fn execute_primitive(
+    sim: &SimScene,
+    renderer: &Renderer,
+    robot: &Robot,
+    plan: &PushPlan,
+    params: &PushParams,
+    leaf: u32,
+    fruit: u32,
+) -> PushRun {
+    match params.primitive {
+        Primitive::Sweep => execute(sim, robot, plan, params, leaf),
+        Primitive::Hold => execute_hold(sim, renderer, robot, plan, params, leaf, fruit),
+    }
+}
+
+/// Push and hold until clear ([`Primitive::Hold`]) on a clone of the settled world: the approach
+/// of the sweep, then the finger moves from the start beside the leaf edge along the plan's
+/// sweep direction at `speed` (no re-aiming: the direction is the plan's, the one the leaf swings
+/// in about its socket); every 1/[`CONTROL_HZ`] s it renders the pushed leaf alone, posed, against
+/// the fruit's settled silhouette ([`Renderer::leaf_cover`]) and stops once the leaf covers at
+/// most [`CLEAR_SHARE`] of it, once the travel reaches `max_push`, or once a step's robot contact
+/// force exceeds `max_force`; it then holds still for `hold` seconds.
+pub fn execute_hold(
+    sim: &SimScene,
+    renderer: &Renderer,
+    robot: &Robot,
+    plan: &PushPlan,
+    params: &PushParams,
+    leaf: u32,
+    fruit: u32,
+) -> PushRun {
+    let mut world = sim.world.clone();
+    let rot = plan.rotation;
+    if let Some(reason) = unreachable(robot, plan) {
+        return failed(world, robot, plan, reason);
+    }
+    if let Some(b) = world.bodies.get_mut(sim.robot_body) {
+        b.set_position(robot.tip_pose(plan.waypoints[0], rot), true);
+    }
+    let leaf_colliders: Vec<ColliderHandle> =
+        sim.organ_parts[leaf as usize].iter().flat_map(|&p| sim.parts[p].colliders.iter().copied()).collect();
+    let approach = FingerPath::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed)], 0.0);
+    let approach_steps = approach.steps(DT);
+    let control_every = ((1.0 / CONTROL_HZ) / DT).round().max(1.0) as usize;
+    let sweep_len = (plan.waypoints[2] - plan.waypoints[1]).length();
+    let mut pipeline = PhysicsPipeline::new();
+    let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
+    let mut stop: Option<(StopReason, f32)> = None;
+    let mut failure = None;
+    let mut step = 0usize;
+    let mut hold_left = (params.hold / DT).ceil() as usize;
+    let mut travel = 0.0f32;
+    loop {
+        step += 1;
+        let moving = stop.is_none();
+        if moving && step > approach_steps {
+            travel = ((step - approach_steps) as f32 * DT * params.speed).min(sweep_len);
+        }
+        let tcp = if step <= approach_steps {
+            approach.tcp_at(step as f32 * DT)
+        } else {
+            plan.waypoints[1] + plan.sweep * stop.map(|s| s.1).unwrap_or(travel)
+        };
+        if let Some(b) = world.bodies.get_mut(sim.robot_body) {
+            b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
+        }
+        world.step(&mut pipeline, &sim.filter);
+        if let Some(reason) = blow_up(&world, &pipeline) {
+            failure = Some(reason);
+            break;
+        }
+        let mut step_impulse = 0.0f32;
+        for &rc in &sim.robot_colliders {
+            for pair in world.narrow.contact_pairs_with(rc) {
+                let imp = pair.total_impulse_magnitude();
+                if imp.is_finite() {
+                    step_impulse = step_impulse.max(imp);
+                }
+                if imp > 0.0 && (leaf_colliders.contains(&pair.collider1) || leaf_colliders.contains(&pair.collider2)) {
+                    touched = true;
+                }
+            }
+        }
+        max_impulse = max_impulse.max(step_impulse);
+        max_joint = max_joint.max(sim.max_joint_angle_deg(&world, leaf));
+        if stop.is_some() {
+            hold_left = hold_left.saturating_sub(1);
+            if hold_left == 0 {
+                break;
+            }
+            continue;
+        }
+        if step_impulse / DT > params.max_force {
+            stop = Some((StopReason::MaxForce, travel));
+        } else if step > approach_steps && step.is_multiple_of(control_every) {
+            let posed = sim.posed_vertices(&world, leaf);
+            let cover = renderer.leaf_cover(sim, leaf, &posed, fruit, plan.d).unwrap_or(1.0);
+            if cover <= CLEAR_SHARE {
+                stop = Some((StopReason::Clear, travel));
+            } else if travel >= sweep_len {
+                stop = Some((StopReason::MaxPush, travel));
+            }
+        }
+        if stop.is_some() && hold_left == 0 {
+            break;
+        }
+    }
+    let robot_pose = *world.bodies[sim.robot_body].position();
+    let final_joint_deg = sim.max_joint_angle_deg(&world, leaf);
+    PushRun {
+        world,
+        failure,
+        max_impulse,
+        max_joint_deg: max_joint,
+        touched,
+        steps: step,
+        robot_pose,
+        stop: stop.map(|s| s.0).unwrap_or(StopReason::MaxPush),
+        travel: stop.map(|s| s.1).unwrap_or(travel),
+        peak_force: max_impulse / DT,
+        final_joint_deg,
+    }
 }
 
 /// After a push: the finger backs out along +d_k by the standoff and leaves; the scene runs

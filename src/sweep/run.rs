@@ -11,7 +11,7 @@ use crate::metrics::Estimate;
 use crate::metrics::bootstrap_mean_ci95;
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::{EvalOptions, EvalRow, evaluate_rankers};
-use crate::sim::trials::{QueryRecord, TrialRow, queries_csv, run_push, trials_csv};
+use crate::sim::trials::{QueryRecord, TrialRow, pairs_csv, queries_csv, run_push, trials_csv};
 use crate::util::csv_rows::{Columns, RowWriter, read_csv, read_rows};
 use crate::util::text_table::{Align, TextTable};
 use crate::util::write_atomic;
@@ -227,6 +227,8 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         let p = run_push(&opts).with_context(|| format!("cell {}: push benchmark", cell.index))?;
         write_atomic(&dir.join("trials.csv"), &trials_csv(&p.trials)?)?;
         write_atomic(&dir.join("queries.csv"), &queries_csv(&p.queries)?)?;
+        // The cell's paired comparison of its rankers (every pair over their common queries).
+        write_atomic(&dir.join("pairs.csv"), &pairs_csv(&p.pairs)?)?;
     }
     let marker = serde_json::json!({ "index": cell.index, "axes": axis_label(&cell.axes), "replicate": cell.replicate, "seed": cell.seed });
     write_atomic(&dir.join("cell.json"), serde_json::to_string_pretty(&marker)?.as_bytes())

@@ -42,7 +42,14 @@ impl Default for EvalSettings {
 pub struct PushSettings {
     /// Run the push benchmark in every cell.
     pub enabled: bool,
-    /// Sweep length past the target point, metres.
+    /// Push primitive: `hold` (push and hold until clear) or `sweep` (v1); sweepable as
+    /// `"push.primitive"`. Unset: hold where the physics model runs it, else the sweep.
+    pub primitive: Option<crate::sim::push::Primitive>,
+    /// Hold primitive: longest travel, metres; sweepable as `"push.max_push"`.
+    pub max_push: f64,
+    /// Hold primitive: contact-force limit, newtons.
+    pub max_force: f64,
+    /// Sweep primitive: sweep length past the target point, metres.
     pub distance: f64,
     /// Sweep speed, m/s.
     pub speed: f64,
@@ -66,6 +73,9 @@ impl Default for PushSettings {
         let p = crate::sim::PushParams::default();
         Self {
             enabled: true,
+            primitive: None,
+            max_push: p.max_push as f64,
+            max_force: p.max_force as f64,
             distance: p.push_distance as f64,
             speed: p.speed as f64,
             hold: p.hold as f64,
@@ -93,11 +103,14 @@ impl PushSettings {
         o.queries_per_scene = (self.queries_per_scene > 0).then_some(self.queries_per_scene);
         o.robot = robot;
         o.tip_link = self.tip_link.clone();
+        o.push.max_push = self.max_push as f32;
+        o.push.max_force = self.max_force as f32;
         o.push.push_distance = self.distance as f32;
         o.push.speed = self.speed as f32;
         o.push.hold = self.hold as f32;
         // `Scenario::validate` refuses a pair that is no physics model before any cell runs.
         o.model = crate::sim::PhysicsModel::new(self.backend, self.leaf_model).unwrap_or_default();
+        o.push.primitive = self.primitive.unwrap_or(o.model.default_primitive());
         o.progress = false;
         o
     }
@@ -189,6 +202,9 @@ fn key(setting: Setting) -> Option<&'static str> {
         Setting::MinUnion => "push.min_union",
         Setting::QueriesPerScene => "push.queries_per_scene",
         Setting::PushDistance => "push.distance",
+        Setting::Primitive => "push.primitive",
+        Setting::MaxPush => "push.max_push",
+        Setting::MaxForce => "push.max_force",
         Setting::Speed => "push.speed",
         Setting::Hold => "push.hold",
         Setting::Backend => "push.backend",
@@ -303,7 +319,9 @@ impl Scenario {
         let p = &self.push;
         p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None).validate().map_err(keyed)?;
         if p.enabled {
-            crate::sim::PhysicsModel::new(p.backend, p.leaf_model).map_err(keyed)?;
+            crate::sim::PhysicsModel::new(p.backend, p.leaf_model)
+                .and_then(|m| m.check_primitive(p.primitive.unwrap_or(m.default_primitive())))
+                .map_err(keyed)?;
         }
         if self.train.epochs == Some(0) {
             bail!("field `train.epochs`: must be at least 1 (leave it out for the preset's)");

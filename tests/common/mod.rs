@@ -160,7 +160,7 @@ pub fn one_leaf_case(scene: &Scene) -> OneLeafCase {
     let renderer = Renderer::new(&sim, &robot, &cfg);
     let d = f.frame.direction(k);
     let before = renderer.render(&sim, &sim.world, ONE_LEAF_FRUIT, d, None).unwrap();
-    let params = PushParams::default();
+    let params = PushParams { primitive: sgdor::sim::Primitive::Sweep, ..PushParams::default() };
     let plan =
         plan_push(&renderer, &before, ONE_LEAF_FRUIT, d, ONE_LEAF, &robot, &params).expect("the leaf is in view");
     OneLeafCase { sim, robot, renderer, before, plan, d, params }

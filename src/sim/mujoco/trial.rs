@@ -211,6 +211,11 @@ impl MjScene {
             touched,
             steps: done,
             peak_stress: None,
+            // The sweep primitive (the only one MuJoCo runs): the whole path, no stop check.
+            stop: crate::sim::push::StopReason::SweepEnd,
+            travel: (plan.waypoints[2] - plan.waypoints[1]).length(),
+            final_joint_deg: None,
+            peak_force: max_impulse / self.opts.timestep as f32,
         }
     }
 }

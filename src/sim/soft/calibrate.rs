@@ -1,6 +1,5 @@
 //! Calibration: each blade's softness scaled until its static tip sag matches the chain's.
 
-
 use super::*;
 
 /// How one blade was calibrated.
@@ -216,7 +215,12 @@ pub(super) fn measure_sag(
     Ok(((w.soft[h].particle_position(blade.tip) - blade.rest[blade.tip]).length(), steps))
 }
 
-pub(super) fn calibrate(params: &IntegrationParameters, organ: u32, blade: &Blade, opts: &SoftOptions) -> Result<LeafCalibration> {
+pub(super) fn calibrate(
+    params: &IntegrationParameters,
+    organ: u32,
+    blade: &Blade,
+    opts: &SoftOptions,
+) -> Result<LeafCalibration> {
     let t0 = std::time::Instant::now();
     let target = opts.target_sag.unwrap_or(blade.chain_sag);
     if !(target.is_finite() && target > 0.0) {

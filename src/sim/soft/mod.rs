@@ -24,18 +24,17 @@ mod options;
 mod watch;
 
 pub use calibrate::LeafCalibration;
-pub use options::{Junction, RUNAWAY_DISTANCE, SoftOptions, Softness, TEAR_SCALE};
 use calibrate::*;
+pub use options::{Junction, RUNAWAY_DISTANCE, SoftOptions, Softness, TEAR_SCALE};
 use watch::*;
 
-
-use crate::sim::model::TrialRun;
+use crate::plant::OrganClass;
+use crate::plant::mesh::PART_PETIOLE;
 use crate::sim::leaf::{self, LEAF_AREAL_DENSITY};
+use crate::sim::model::TrialRun;
 use crate::sim::physics::{DT, FRICTION, G_FINGER, G_FRUIT, G_LEAF, G_STEM, GRAVITY, SimScene, World};
 use crate::sim::push::{MAX_LINEAR_SPEED, PushParams, PushPlan};
 use crate::sim::robot::{Mount, Robot};
-use crate::plant::OrganClass;
-use crate::plant::mesh::PART_PETIOLE;
 use anyhow::{Context, Result, bail};
 use parry3d::math::{Rotation, Vec3};
 use rapier3d::prelude::*;
@@ -357,6 +356,7 @@ impl SoftScene {
             touched: false,
             steps: 0,
             peak_stress: None,
+            ..Default::default()
         };
         // A pushed leaf without a calibration would silently stay a chain: refuse the trial.
         if !self.by_organ.contains_key(&leaf) {
@@ -397,6 +397,9 @@ impl SoftScene {
         run.touched = watch.touched;
         run.max_joint_deg = watch.max_normal_deg;
         run.peak_stress = pushed.map(|_| watch.peak_stress * TEAR_SCALE);
+        // The sweep primitive (the only one soft leaves run): the whole path, no stop check.
+        run.travel = (plan.waypoints[2] - plan.waypoints[1]).length();
+        run.peak_force = watch.max_impulse / crate::sim::physics::DT;
         run.robot_pose = *world.bodies[sim.robot_body].position();
         run.posed = self.posed(sim, &world, &soft, &handles);
         let mut back_to_rest = None;
@@ -460,4 +463,3 @@ impl SoftScene {
         posed
     }
 }
-

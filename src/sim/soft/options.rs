@@ -1,6 +1,5 @@
 //! Settings of the soft-leaf model: softness, junction, calibration and which leaves are soft.
 
-
 use super::*;
 
 pub const RUNAWAY_DISTANCE: f32 = 0.5;

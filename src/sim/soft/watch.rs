@@ -1,7 +1,6 @@
 //! What a soft trial tracks step by step (the pushed blade's rotation and stress, blow-ups), and
 //! the finger's drive along the plan.
 
-
 use super::*;
 
 /// The pushed blade as the rotation and stress proxies see it.

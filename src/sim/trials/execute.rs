@@ -1,11 +1,11 @@
 //! Execution: the engines a scene's trials need, and one push run and measured.
 
+use super::*;
+use crate::sim::engine::{PushTask, build_engine};
 use crate::sim::model::{PhysicsModel, TrialRun};
-use crate::sim::engine::build_engine;
 use crate::sim::push::{PushParams, PushPlan};
 use crate::sim::robot::Robot;
 use anyhow::Result;
-use super::*;
 
 /// Runs one push with the run's physics model.
 #[allow(clippy::too_many_arguments)]
@@ -19,7 +19,8 @@ pub(super) fn push_once(
     model: PhysicsModel,
 ) -> Result<TrialRun> {
     let leaf = q.candidates[ci].leaf;
-    Ok(work.engine(model)?.push(&work.sim, robot, plan, params, leaf, q.fruit))
+    let task = PushTask { sim: &work.sim, renderer: &work.renderer, robot, plan, params, leaf, fruit: q.fruit };
+    Ok(work.engine(model)?.push(&task))
 }
 
 /// Builds the engine of each of `models` for a settled scene (the leaves some query pushes are
@@ -36,7 +37,8 @@ pub(super) fn prepare_models(
     pushed.dedup();
     for &m in models {
         if work.engines.iter().all(|e| e.model() != m) {
-            work.engines.push(build_engine(m, &work.sim, robot, &pushed, &opts.engines)?);
+            let engine = build_engine(m, &work.sim, robot, &pushed, &opts.engines)?;
+            work.engines.push(engine);
         }
     }
     Ok(())
@@ -53,5 +55,5 @@ pub(super) fn run_trial(
     model: PhysicsModel,
 ) -> Result<TrialRow> {
     let run = push_once(work, q, ci, plan, robot, params, model)?;
-    measure_trial(work, q, ci, &run)
+    measure_trial(work, q, ci, &run, params.primitive)
 }

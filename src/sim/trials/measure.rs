@@ -1,13 +1,13 @@
 //! Measurement of a finished push: the fruit's view re-rendered with the posed organs.
 
-use crate::sim::model::TrialRun;
-use crate::sim::measure::Render;
-use crate::sim::physics::SimScene;
+use super::*;
 use crate::plant::OrganClass;
+use crate::sim::measure::Render;
+use crate::sim::model::TrialRun;
+use crate::sim::physics::SimScene;
 use anyhow::Result;
 use parry3d::math::Vec3;
 use std::collections::HashMap;
-use super::*;
 
 /// Share of `after`'s silhouette newly covered by leaves other than `leaf`.
 pub(super) fn others_into_view(sim: &SimScene, before: &Render, after: &Render, leaf: u32) -> f64 {
@@ -34,9 +34,14 @@ pub(super) fn others_into_view(sim: &SimScene, before: &Render, after: &Render, 
     if after.silhouette == 0 { 0.0 } else { n as f64 / after.silhouette as f64 }
 }
 
-
 /// Measures a finished push: re-renders the fruit's view with the posed organs.
-pub(super) fn measure_trial(work: &SceneWork, q: &Query, ci: usize, run: &TrialRun) -> Result<TrialRow> {
+pub(super) fn measure_trial(
+    work: &SceneWork,
+    q: &Query,
+    ci: usize,
+    run: &TrialRun,
+    primitive: Primitive,
+) -> Result<TrialRow> {
     let sim = &work.sim;
     let c = &q.candidates[ci];
     let u_before = q.before.union();
@@ -61,6 +66,11 @@ pub(super) fn measure_trial(work: &SceneWork, q: &Query, ci: usize, run: &TrialR
         steps: run.steps,
         peak_stress: run.peak_stress.map(|x| x as f64),
         failure: run.failure.clone(),
+        primitive,
+        stop: run.stop,
+        travel_mm: (run.travel * 1000.0) as f64,
+        final_joint_deg: run.final_joint_deg.map(|x| x as f64),
+        peak_force_n: run.peak_force as f64,
     };
     if run.failure.is_some() {
         return Ok(row);
@@ -76,4 +86,3 @@ pub(super) fn measure_trial(work: &SceneWork, q: &Query, ci: usize, run: &TrialR
     row.fruit_displacement_mm = ((centroid(now) - centroid(&settled)).length() * 1000.0) as f64;
     Ok(row)
 }
-

@@ -11,7 +11,6 @@
 //! (defined for ≥ 3 candidates with non-constant values), averaged over queries, and pooled
 //! over all pushes.
 
-
 mod execute;
 mod measure;
 mod output;
@@ -19,24 +18,24 @@ mod plan;
 mod rows;
 mod stats;
 
-pub use output::{queries_csv, summary_csv, summary_table, trials_csv, write_outputs};
-pub use rows::{LabelCorrelations, PushOutput, QueryRecord, QueryRow, SummaryRecord, SummaryRow, TrialRow};
-pub use stats::spearman;
 use execute::*;
 use measure::*;
+pub use output::{pairs_csv, queries_csv, summary_csv, summary_table, trials_csv, write_outputs};
 use plan::*;
+pub use rows::{LabelCorrelations, PushOutput, QueryRecord, QueryRow, SummaryRecord, SummaryRow, TrialRow};
 use stats::*;
+pub use stats::{PAIR_METRICS, push_pairs, spearman};
 
-use crate::sim::model::PhysicsModel;
-use crate::sim::engine::EngineOptions;
-use crate::sim::physics::PhysicsOptions;
-use crate::sim::push::PushParams;
-use crate::sim::robot::{DEFAULT_TIP_LINK, Robot};
-use crate::dataset::manifest::read_manifest;
 use crate::dataset::SplitChoice;
+use crate::dataset::manifest::read_manifest;
 use crate::error::{Setting, SettingError};
 use crate::occlusion::LabelVariant;
 use crate::rank::{Ranker, parse_ranker};
+use crate::sim::engine::EngineOptions;
+use crate::sim::model::PhysicsModel;
+use crate::sim::physics::PhysicsOptions;
+use crate::sim::push::{Primitive, PushParams};
+use crate::sim::robot::{DEFAULT_TIP_LINK, Robot};
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -160,6 +159,7 @@ pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> 
     }
     for m in models {
         m.check_available()?;
+        m.check_primitive(opts.push.primitive)?;
     }
     let manifest = read_manifest(&opts.dir)?;
     let rankers = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<Vec<Box<dyn Ranker>>, _>>()?;
@@ -279,7 +279,10 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
         spearman(&ok.iter().map(|t| t.potential).collect::<Vec<_>>(), &gains),
     ];
     let failures = trials.len() - ok.len();
-    let settle = works.iter().map(|w| (w.index, w.engine(model).map(|e| e.settle_report(&w.sim)).unwrap_or(w.sim.settle))).collect();
-    Ok(PushOutput { trials, queries, summary, correlations, settle, setup_seconds, trial_seconds, failures })
+    let settle = works
+        .iter()
+        .map(|w| (w.index, w.engine(model).map(|e| e.settle_report(&w.sim)).unwrap_or(w.sim.settle)))
+        .collect();
+    let pairs = push_pairs(names, &queries)?;
+    Ok(PushOutput { trials, queries, summary, pairs, correlations, settle, setup_seconds, trial_seconds, failures })
 }
-

@@ -1,13 +1,12 @@
 //! Outputs: the CSV files of a run and its summary table.
 
+use super::*;
 use crate::metrics::MeanInterval;
 use crate::util::csv_rows::to_csv;
 use crate::util::text_table::{Align, TextTable};
 use crate::util::write_atomic;
 use anyhow::{Context, Result};
 use std::path::Path;
-use super::*;
-
 
 /// `trials.csv`.
 pub fn trials_csv(rows: &[TrialRow]) -> Result<Vec<u8>> {
@@ -23,6 +22,11 @@ pub fn queries_csv(rows: &[QueryRow]) -> Result<Vec<u8>> {
 /// each row.
 pub fn summary_csv(rows: &[SummaryRow], c: &LabelCorrelations) -> Result<Vec<u8>> {
     to_csv(&rows.iter().map(|r| SummaryRecord::new(r, c)).collect::<Vec<_>>())
+}
+
+/// `pairs.csv`: one row per pair of rankers and metric ([`crate::metrics::paired::PairRow`]).
+pub fn pairs_csv(rows: &[crate::metrics::paired::PairRow]) -> Result<Vec<u8>> {
+    to_csv(rows)
 }
 
 /// The summary as a terminal table.
@@ -68,6 +72,19 @@ pub fn summary_table(out: &PushOutput) -> String {
         f(c.pooled[1]),
         f(c.pooled[2])
     );
+    let separated = crate::metrics::paired::separated_pairs(&out.pairs);
+    if separated.is_empty() {
+        s += "paired (pairs.csv): this run separates no pair of rankers (95 % scene-bootstrap CI excluding 0 and Wilcoxon p < 0.05)\n";
+    } else {
+        s += &format!(
+            "paired (pairs.csv): this run separates {} of {} (pair, metric) rows (95 % scene-bootstrap CI excluding 0 and Wilcoxon p < 0.05):\n",
+            separated.len(),
+            out.pairs.len()
+        );
+        for l in separated {
+            s += &format!("  {l}\n");
+        }
+    }
     let disp: Vec<f64> = out.settle.iter().map(|(_, r)| r.mean_displacement).collect();
     s += &format!(
         "{} pushes ({} blow-ups/unreachable); settle: mean vertex displacement {:.3} mm (worst scene {:.3} mm)\n",
@@ -85,5 +102,6 @@ pub fn write_outputs(out_dir: &Path, out: &PushOutput) -> Result<()> {
     write_atomic(&out_dir.join("trials.csv"), &trials_csv(&out.trials)?)?;
     write_atomic(&out_dir.join("queries.csv"), &queries_csv(&out.queries)?)?;
     write_atomic(&out_dir.join("summary.csv"), &summary_csv(&out.summary, &out.correlations)?)?;
+    write_atomic(&out_dir.join("pairs.csv"), &pairs_csv(&out.pairs)?)?;
     Ok(())
 }

@@ -1,21 +1,21 @@
 //! Planning: a scene loaded and settled, its eligible queries, their candidates, the rankers'
 //! scores and the push plans.
 
-use crate::sim::model::PhysicsModel;
-use crate::sim::engine::Engine;
-use crate::sim::measure::{Render, Renderer};
-use crate::sim::physics::SimScene;
-use crate::sim::push::{PushPlan, plan_push};
-use crate::sim::robot::Robot;
+use super::*;
 use crate::dataset::scene_file::read_labels;
 use crate::dataset::{load_scene, scene_dir_name};
 use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
 use crate::occlusion::K;
 use crate::plant::OrganClass;
 use crate::rank::{Ranker, SceneInput};
+use crate::sim::engine::Engine;
+use crate::sim::measure::{Render, Renderer};
+use crate::sim::model::PhysicsModel;
+use crate::sim::physics::SimScene;
+use crate::sim::push::{PushPlan, plan_push};
+use crate::sim::robot::Robot;
 use anyhow::{Context, Result, bail};
 use parry3d::math::Vec3;
-use super::*;
 
 /// A candidate of a query with its labels.
 #[derive(Clone, Debug)]
@@ -154,11 +154,5 @@ pub(super) fn prepare_scene(
             .collect();
         queries.push(Query { fruit: f.fruit, k, d, u_label: f.union[k] as f64, before, candidates, scores, plans });
     }
-    Ok(SceneWork {
-        index,
-        sim,
-        renderer,
-        queries,
-        engines: Vec::new(),
-    })
+    Ok(SceneWork { index, sim, renderer, queries, engines: Vec::new() })
 }

@@ -1,8 +1,9 @@
 //! The rows of the push benchmark's outputs: one per push, per query and ranker, per ranker,
 //! and their CSV records.
 
-use crate::sim::physics::SettleReport;
 use crate::metrics::MeanInterval;
+use crate::sim::physics::SettleReport;
+use crate::sim::push::{Primitive, StopReason};
 use crate::util::csv_fields;
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +64,20 @@ pub struct TrialRow {
     pub peak_stress: Option<f64>,
     /// Blow-up, engine reset or unreachable target (the trial then counts as gain 0).
     pub failure: Option<String>,
+    /// Primitive of the push (`hold` or `sweep`).
+    pub primitive: Primitive,
+    /// Why the finger stopped: `clear`, `max-push`, `max-force` (hold) or `sweep-end`.
+    pub stop: StopReason,
+    /// Finger travel along the sweep direction from its start beside the leaf, mm.
+    #[serde(with = "csv_fields::fixed3")]
+    pub travel_mm: f64,
+    /// The pushed leaf's largest joint rotation from its settled pose at the end of the hold,
+    /// degrees (empty where the engine does not track it: soft leaves, MuJoCo).
+    #[serde(with = "csv_fields::opt_fixed3")]
+    pub final_joint_deg: Option<f64>,
+    /// Largest robot contact force of a step (impulse over the step), N.
+    #[serde(with = "csv_fields::fixed6")]
+    pub peak_force_n: f64,
 }
 
 /// One query for one ranker (a row of `queries.csv` as a [`QueryRecord`]).
@@ -145,6 +160,9 @@ pub struct PushOutput {
     pub queries: Vec<QueryRow>,
     /// One row per ranker, then the sim-oracle.
     pub summary: Vec<SummaryRow>,
+    /// Paired comparison of every pair of rankers (sim-oracle included) on gain@1, gain@3 and
+    /// success over their common queries (`pairs.csv`).
+    pub pairs: Vec<crate::metrics::paired::PairRow>,
     /// Label–gain correlations.
     pub correlations: LabelCorrelations,
     /// Settle report per scene.
@@ -417,6 +435,11 @@ mod tests {
             steps: 240,
             peak_stress: Some(0.5),
             failure: None,
+            primitive: Primitive::Hold,
+            stop: StopReason::MaxForce,
+            travel_mm: 42.5,
+            final_joint_deg: Some(30.25),
+            peak_force_n: 1.5,
         };
         let failed =
             TrialRow { failure: Some("blow-up, \"reset\"".into()), peak_stress: None, touched: false, ..t.clone() };

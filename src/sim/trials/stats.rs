@@ -1,9 +1,10 @@
 //! Per-query metrics of a ranker (gain@k, efficiency, regret, success, Spearman agreement) and
 //! their summaries with bootstrap intervals.
 
+use super::*;
+use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows};
 use crate::metrics::{RankedCandidate, bootstrap_mean_ci95, predicted_order};
 use std::collections::HashMap;
-use super::*;
 
 /// Spearman's ρ with average ranks for ties; `None` for fewer than 3 pairs or a constant side.
 pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
@@ -137,6 +138,32 @@ pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     }
 }
 
+/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 and success (1 or 0) per query.
+pub const PAIR_METRICS: [&str; 3] = ["gain@1", "gain@3", "success"];
+
+/// `pairs.csv` rows: every pair of the rankers of `queries` (in `names` order, the sim-oracle
+/// last) over their common queries, on [`PAIR_METRICS`] (Δ = a − b; cluster bootstrap over
+/// scenes, Wilcoxon signed rank, win / tie / loss, queries for 80 % power:
+/// [`crate::metrics::paired`]).
+pub fn push_pairs(names: &[String], queries: &[QueryRow]) -> Result<Vec<PairRow>> {
+    let rankers: Vec<RankerQueries<(u32, usize), 3>> = names
+        .iter()
+        .map(|n| RankerQueries {
+            ranker: n.clone(),
+            queries: queries
+                .iter()
+                .filter(|q| &q.ranker == n)
+                .map(|q| QueryValues {
+                    scene: q.scene,
+                    query: (q.fruit, q.direction),
+                    values: [q.gain[0], q.gain[2], if q.success { 1.0 } else { 0.0 }],
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(pair_rows(&rankers, PAIR_METRICS, &PairedOptions::default())?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,4 +178,3 @@ mod tests {
         assert!((r - 0.948_683).abs() < 1e-5, "{r}");
     }
 }
-
