@@ -75,10 +75,11 @@ enum Command {
         #[command(subcommand)]
         what: bench::BenchCommand,
     },
-    /// Summarise a dataset: organs per class, points, placement rejections.
+    /// Summarise a dataset: organs per class, points, placement rejections, canopy statistics
+    /// (from DIR/canopy.csv; computed and written there when missing).
     Summary(dataset::SummaryArgs),
-    /// Print the default generator config as TOML.
-    DefaultConfig,
+    /// Print a preset's generator config as TOML.
+    DefaultConfig(dataset::DefaultConfigArgs),
 }
 
 /// Runs the parsed command line.
@@ -106,7 +107,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Report(a) => a.run(),
         Command::Bench { what } => what.run(),
         Command::Summary(a) => a.run(),
-        Command::DefaultConfig => dataset::default_config(),
+        Command::DefaultConfig(a) => a.run(),
     }
 }
 

@@ -95,7 +95,57 @@ impl PointCloud {
 
 /// Integer voxel index of a point on the world-aligned grid of edge `s`.
 pub fn voxel_key(p: Vec3, s: f32) -> [i32; 3] {
-    [(p.x / s).floor() as i32, (p.y / s).floor() as i32, (p.z / s).floor() as i32]
+    [floor_i32(p.x / s), floor_i32(p.y / s), floor_i32(p.z / s)]
+}
+
+/// A voxel key packed into one integer in the same order (components within ±2²⁰).
+#[inline]
+fn pack_key(k: [i32; 3]) -> u64 {
+    const HALF: i64 = 1 << 20;
+    (((k[0] as i64 + HALF) as u64) << 42) | (((k[1] as i64 + HALF) as u64) << 21) | (k[2] as i64 + HALF) as u64
+}
+
+/// `x.floor() as i32` without the libm call (it dominated the cloud sampler's profile): the
+/// truncation, one lower where that rounded up. The same for every input, NaN (0) and values
+/// beyond the i32 range (saturated) included.
+#[inline]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x { t.saturating_sub(1) } else { t }
+}
+
+/// `cdf.partition_point(|&c| c <= r)` (the face an area sample falls on), started from a bucket
+/// table: buckets split `[0, total)` evenly and each knows the answers at its edges, so the
+/// search runs over a face or two. An `r` that rounding puts in a neighbouring bucket is caught
+/// by checking the answer's brackets and searched in full, so the result is always the same.
+struct FaceSearch<'a> {
+    cdf: &'a [f64],
+    /// Buckets per unit of `r`.
+    scale: f64,
+    /// Per bucket edge `i`: the answer for `r = i / scale`.
+    edges: Vec<usize>,
+}
+
+impl<'a> FaceSearch<'a> {
+    fn new(cdf: &'a [f64], total: f64) -> Self {
+        let buckets = cdf.len().max(1);
+        let scale = buckets as f64 / total;
+        let edges = (0..=buckets).map(|i| cdf.partition_point(|&c| c <= i as f64 / scale)).collect();
+        Self { cdf, scale, edges }
+    }
+
+    #[inline]
+    fn find(&self, r: f64) -> usize {
+        let b = ((r * self.scale) as usize).min(self.edges.len() - 2);
+        let (lo, hi) = (self.edges[b], self.edges[b + 1]);
+        let below = lo == 0 || self.cdf[lo - 1] <= r;
+        let above = hi >= self.cdf.len() || self.cdf[hi] > r;
+        if below && above {
+            lo + self.cdf[lo..hi].partition_point(|&c| c <= r)
+        } else {
+            self.cdf.partition_point(|&c| c <= r)
+        }
+    }
 }
 
 /// The reduced point of voxel `key` (edge `s`) from the mean of its samples: the mean, clamped
@@ -123,10 +173,11 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
     }
     let n = ((total / (s as f64 * s as f64)) * cfg.samples_per_voxel_area).ceil() as usize;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let faces = FaceSearch::new(&cdf, total);
     let mut samples: Vec<([i32; 3], Vec3, bool)> = Vec::with_capacity(n);
     for _ in 0..n {
         let r = rng.random_range(0.0..total);
-        let f = cdf.partition_point(|&c| c <= r).min(mesh.faces.len() - 1);
+        let f = faces.find(r).min(mesh.faces.len() - 1);
         let [a, b, c] = mesh.triangle(f);
         let (mut u, mut v): (f32, f32) = (rng.random(), rng.random());
         if u + v > 1.0 {
@@ -137,17 +188,32 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
         let shoot = organ.class == OrganClass::Leaf && mesh.parts[f] == PART_PETIOLE;
         samples.push((voxel_key(p, s), p, shoot));
     }
-    samples.sort_unstable_by_key(|x| x.0);
+    // Sorted by voxel key. When every key component fits 21 bits (any scene within ±4 km at
+    // 4 mm) the keys are packed into one integer, order-preserving, and 16-byte (key, index)
+    // pairs are sorted instead of the 28-byte samples: the sort sees the same comparisons on
+    // a sequence of the same length, so it makes the same permutation (tested below), and the
+    // cloud keeps its bytes.
+    const HALF: i64 = 1 << 20;
+    let fits = samples.iter().all(|x| x.0.iter().all(|&k| (-HALF..HALF).contains(&(k as i64))));
+    let order: Vec<u32> = if fits && samples.len() < u32::MAX as usize {
+        let mut keyed: Vec<(u64, u32)> = samples.iter().enumerate().map(|(i, x)| (pack_key(x.0), i as u32)).collect();
+        keyed.sort_unstable_by_key(|x| x.0);
+        keyed.into_iter().map(|x| x.1).collect()
+    } else {
+        samples.sort_unstable_by_key(|x| x.0);
+        (0..samples.len() as u32).collect()
+    };
     let mut out = Vec::new();
     let mut i = 0;
-    while i < samples.len() {
-        let key = samples[i].0;
+    while i < order.len() {
+        let key = samples[order[i] as usize].0;
         let mut sum = Vec3::ZERO;
         let mut shoots = 0usize;
         let mut j = i;
-        while j < samples.len() && samples[j].0 == key {
-            sum += samples[j].1;
-            shoots += samples[j].2 as usize;
+        while j < order.len() && samples[order[j] as usize].0 == key {
+            let x = &samples[order[j] as usize];
+            sum += x.1;
+            shoots += x.2 as usize;
             j += 1;
         }
         let count = j - i;
@@ -179,6 +245,66 @@ mod tests {
     use super::*;
     use crate::plant::{PlantConfig, generate_scene};
     use std::collections::HashSet;
+
+    /// The sampler sorts (packed key, index) pairs; it must give the permutation that sorting
+    /// the samples themselves by key gives (the bytes of every cloud depend on it).
+    #[test]
+    fn index_sort_makes_the_same_permutation_as_the_sample_sort() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for n in [0usize, 1, 5, 31, 32, 33, 100, 1000, 20_000] {
+            let samples: Vec<([i32; 3], Vec3, bool)> = (0..n)
+                .map(|i| {
+                    let k = [rng.random_range(-3..3), rng.random_range(-2..2), rng.random_range(0..4)];
+                    (k, Vec3::splat(i as f32), i % 3 == 0)
+                })
+                .collect();
+            let mut direct = samples.clone();
+            direct.sort_unstable_by_key(|x| pack_key(x.0));
+            let mut keyed: Vec<(u64, u32)> =
+                samples.iter().enumerate().map(|(i, x)| (pack_key(x.0), i as u32)).collect();
+            keyed.sort_unstable_by_key(|x| x.0);
+            let via_index: Vec<_> = keyed.iter().map(|x| samples[x.1 as usize]).collect();
+            assert_eq!(via_index, direct, "n {n}");
+            // And packing keeps the order of the keys themselves.
+            let mut by_key = samples.clone();
+            by_key.sort_by_key(|x| x.0);
+            let mut by_pack = samples.clone();
+            by_pack.sort_by_key(|x| pack_key(x.0));
+            assert_eq!(by_key, by_pack);
+        }
+    }
+
+    #[test]
+    fn bucketed_face_search_equals_the_binary_search() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for n in [1usize, 2, 7, 300] {
+            let mut cdf = Vec::new();
+            let mut total = 0.0;
+            for i in 0..n {
+                // Zero-area faces too, which make equal neighbours.
+                total += if i % 5 == 3 { 0.0 } else { rng.random_range(0.0..1e-3) };
+                cdf.push(total);
+            }
+            let search = FaceSearch::new(&cdf, total);
+            let mut rs: Vec<f64> = (0..20_000).map(|_| rng.random_range(0.0..total)).collect();
+            rs.extend(cdf.iter().copied().filter(|&c| c < total));
+            rs.push(0.0);
+            for r in rs {
+                assert_eq!(search.find(r), cdf.partition_point(|&c| c <= r), "n {n} r {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_floor_equals_floor() {
+        let mut xs = vec![0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999_8, -2.999_999_8, f32::NAN];
+        xs.extend([f32::INFINITY, f32::NEG_INFINITY, 3e9, -3e9, 2_147_483_520.0, -2_147_483_648.0, 8_388_609.0]);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        xs.extend((0..100_000).map(|_| rng.random_range(-3000.0f32..3000.0)));
+        for x in xs {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
+    }
 
     #[test]
     fn one_point_per_voxel_per_instance() {

@@ -117,14 +117,29 @@ impl CountSpan {
 pub struct RowConfig {
     /// Number of parallel rows.
     pub rows: CountSpan,
-    /// Stems per row.
+    /// Plants per row (one stem each unless `stem.training` gives plants several).
     pub stems_per_row: CountSpan,
-    /// Distance between neighbouring stems of a row, metres.
+    /// Distance between neighbouring plants of a row, metres (unless `plant_density` is set).
     pub stem_spacing: Span,
     /// Distance between rows, metres.
     pub row_spacing: Span,
     /// Uniform jitter added to each stem's base position in x and y, metres (±).
     pub position_jitter: f64,
+    /// Double rows: rows come in pairs `row_spacing` apart with a path of this width (sampled
+    /// once per scene) between pairs, and half a path beyond the outer rows (counted in the
+    /// footprint). Absent: evenly spaced rows, whose footprint extends half the mean row spacing
+    /// beyond the outer rows.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_width: Option<Span>,
+    /// Plants per m² of footprint (sampled once per scene). When set, the plant spacing along
+    /// every row is `rows / (density · strip width)` (strip width: all row gaps plus the outer
+    /// margin), replacing `stem_spacing`. Absent: `stem_spacing` is sampled per gap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_density: Option<Span>,
+    /// Staggered planting: every second row (rows 1, 3, …) starts this fraction of its plant
+    /// spacing further along x, so the plants of a double row zigzag. Absent: rows start level.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stagger: Option<f64>,
 }
 
 impl Default for RowConfig {
@@ -135,6 +150,9 @@ impl Default for RowConfig {
             stem_spacing: Span(0.25, 0.40),
             row_spacing: Span(0.45, 0.60),
             position_jitter: 0.02,
+            path_width: None,
+            plant_density: None,
+            stagger: None,
         }
     }
 }
@@ -157,6 +175,34 @@ pub struct StemConfig {
     pub curvature: Span,
     /// Phyllotactic angle between successive nodes, degrees.
     pub divergence_deg: Span,
+    /// Multi-stem plants trained in a V from a common base. Absent: one upright stem per plant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainingConfig>,
+}
+
+/// Multi-stem training (`[plant.stem.training]`): every plant grows several stems from one base,
+/// each leaning away from vertical and fanned out, so that the two stems of a plant form a V
+/// across the row (3 stems: a V plus one along the row).
+///
+/// Stem `k` of `n` leans toward azimuth `centre + fan_deg · (k/(n − 1) − ½)` plus a uniform
+/// jitter, where `centre` is along the row, +x and −x from plant to plant (one stem: `centre`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Stems per plant.
+    pub stems_per_plant: CountSpan,
+    /// Lean of each stem from vertical, degrees.
+    pub lean_deg: Span,
+    /// Azimuth between the first and the last stem of a plant, degrees.
+    pub fan_deg: f64,
+    /// Uniform jitter of each stem's lean azimuth, degrees (±).
+    pub azimuth_jitter_deg: f64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self { stems_per_plant: CountSpan(2, 3), lean_deg: Span(8.0, 18.0), fan_deg: 180.0, azimuth_jitter_deg: 15.0 }
+    }
 }
 
 impl Default for StemConfig {
@@ -169,6 +215,7 @@ impl Default for StemConfig {
             first_node_height: Span(0.12, 0.22),
             curvature: Span(0.0, 0.06),
             divergence_deg: Span(120.0, 160.0),
+            training: None,
         }
     }
 }
@@ -203,6 +250,30 @@ pub struct LeafConfig {
     pub cupping: Span,
     /// Random deviation of a leaf's azimuth from its node's phyllotactic azimuth, degrees (±).
     pub azimuth_jitter_deg: f64,
+    /// The leaves kept on each node's side shoot after pruning. Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side_shoot: Option<SideShootConfig>,
+}
+
+/// Side-shoot leaves (`[plant.leaf.side_shoot]`): a pruned crop keeps the first leaf (or two) of
+/// the side shoot at every node, beside the node's own leaf. Each is a leaf whose petiole carries
+/// the shoot stub, turned away from the node's leaf.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SideShootConfig {
+    /// Side-shoot leaves per node.
+    pub leaves: CountSpan,
+    /// Azimuth of a side-shoot leaf from its node's first leaf, degrees; the first side-shoot
+    /// leaf turns to a random side, a second one to the other side.
+    pub azimuth_offset_deg: Span,
+    /// Length of the pruned shoot stub, added to the leaf's petiole, metres.
+    pub stub_length: Span,
+}
+
+impl Default for SideShootConfig {
+    fn default() -> Self {
+        Self { leaves: CountSpan(1, 2), azimuth_offset_deg: Span(50.0, 110.0), stub_length: Span(0.01, 0.04) }
+    }
 }
 
 impl Default for LeafConfig {
@@ -221,6 +292,7 @@ impl Default for LeafConfig {
             twist_deg: Span(-25.0, 25.0),
             cupping: Span(0.0, 0.3),
             azimuth_jitter_deg: 25.0,
+            side_shoot: None,
         }
     }
 }
@@ -307,6 +379,78 @@ pub struct PlantConfig {
     pub placement: PlacementConfig,
 }
 
+impl PlantConfig {
+    /// The `greenhouse` preset: a section of a commercial, V-trained sweet-pepper crop. Every
+    /// range with its source; `choice` marks a value nobody measured for us, picked to look like
+    /// such a crop and to meet the canopy targets of docs/design.md ("Canopies") (tuned on dataset
+    /// seed 7, reported on another):
+    ///
+    /// * One double row (2 rows), the rows of the pair `row_spacing` 0.45–0.55 m apart, a path of
+    ///   `path_width` 0.55–0.70 m to the next pair (choice; a glasshouse pepper density trial
+    ///   used 0.80 m between single rows: Turkish J. Agric. For. 27(1), article 5), the second
+    ///   row staggered by half a plant spacing (`stagger` 0.5, choice).
+    /// * `plant_density` 3.0–3.8 plants/m² (the two upper densities, 3.0 and 3.8 plants/m², of
+    ///   the V-trellised crop in Jovicich, Cantliffe & Stoffella, "Fruit yield and quality of
+    ///   greenhouse-grown bell pepper as influenced by density, container, and trellis
+    ///   system"); 3 plants per row (choice: the scene's length).
+    /// * `stem.training`: 2–3 stems per plant from one base (the two-stem V-system of Jovicich
+    ///   et al.; one to four shoots per plant in the Turkish trial), leaning 8–18° from vertical
+    ///   in a V across the row (choice), so 6–11 stems/m² (a Belgian bell-pepper crop ran
+    ///   7.1 stems/m²: "The effect of low-haze diffuse glass on greenhouse tomato and bell pepper
+    ///   production and light distribution properties").
+    /// * Stems 1.0–1.4 m (choice: the working section of a crop that grows 3–4 m in a season),
+    ///   base radius 8–12 mm, internodes 0.05–0.08 m, curvature ≤ 3 % (choice).
+    /// * One leaf per node plus 1–2 side-shoot leaves kept after pruning (`leaf.side_shoot`), so
+    ///   2–3 leaves per node (choice, after the usual pruning of side shoots above their first
+    ///   leaf); stub 0.01–0.04 m (choice).
+    /// * Ovate blades only, 0.12–0.22 m long, width 0.45–0.60 of the length (choice: mature
+    ///   bell-pepper leaves are ovate, 5–15 cm, larger on big-fruited plants; greenhouse leaves
+    ///   sit at the large end), petioles 0.04–0.08 m (choice; petioles reach 10 cm), held a
+    ///   little flatter than the default's (petiole 5–45° above horizontal, midrib bend 10–40°,
+    ///   droop 0–25°, choice).
+    /// * Fruits at nodes between 25 % and 85 % of the stem height (the harvest zone, choice),
+    ///   with probability 0.25 per node, at most 3 per stem (choice; fewer fruits also keep the
+    ///   labelling cost down).
+    pub fn greenhouse() -> Self {
+        let d = Self::default();
+        Self {
+            row: RowConfig {
+                rows: CountSpan(2, 2),
+                stems_per_row: CountSpan(3, 3),
+                row_spacing: Span(0.45, 0.55),
+                path_width: Some(Span(0.55, 0.70)),
+                plant_density: Some(Span(3.0, 3.8)),
+                stagger: Some(0.5),
+                ..d.row
+            },
+            stem: StemConfig {
+                height: Span(1.0, 1.4),
+                base_radius: Span(0.008, 0.012),
+                tip_radius: Span(0.003, 0.005),
+                internode: Span(0.05, 0.08),
+                first_node_height: Span(0.15, 0.25),
+                curvature: Span(0.0, 0.03),
+                training: Some(TrainingConfig::default()),
+                ..d.stem
+            },
+            leaf: LeafConfig {
+                per_node: CountSpan(1, 1),
+                blade_length: Span(0.12, 0.22),
+                ovate_width_ratio: Span(0.45, 0.60),
+                lanceolate_probability: 0.0,
+                petiole_length: Span(0.04, 0.08),
+                elevation_deg: Span(5.0, 45.0),
+                midrib_curvature_deg: Span(10.0, 40.0),
+                droop_deg: Span(0.0, 25.0),
+                side_shoot: Some(SideShootConfig::default()),
+                ..d.leaf
+            },
+            fruit: FruitConfig { probability_per_node: 0.25, zone: Span(0.25, 0.85), max_per_stem: 3, ..d.fruit },
+            placement: d.placement,
+        }
+    }
+}
+
 /// Collects range checks and reports the first failure with its dotted field path.
 struct Check<'a> {
     prefix: &'a str,
@@ -358,6 +502,15 @@ impl PlantConfig {
         c.positive_span("stem_spacing", r.stem_spacing, 5.0);
         c.positive_span("row_spacing", r.row_spacing, 5.0);
         c.scalar("position_jitter", r.position_jitter, 0.0, 1.0);
+        if let Some(p) = r.path_width {
+            c.positive_span("path_width", p, 10.0);
+        }
+        if let Some(d) = r.plant_density {
+            c.positive_span("plant_density", d, 100.0);
+        }
+        if let Some(f) = r.stagger {
+            c.scalar("stagger", f, 0.0, 1.0);
+        }
         let mut err = c.error.take();
 
         let mut c = Check { prefix: "plant.stem", error: None };
@@ -370,6 +523,14 @@ impl PlantConfig {
         c.span("curvature", s.curvature, 0.0, 0.5);
         c.span("divergence_deg", s.divergence_deg, 0.0, 360.0);
         err = err.or(c.error.take());
+        if let Some(t) = &s.training {
+            let mut c = Check { prefix: "plant.stem.training", error: None };
+            c.count("stems_per_plant", t.stems_per_plant, 1, 6);
+            c.span("lean_deg", t.lean_deg, 0.0, 45.0);
+            c.scalar("fan_deg", t.fan_deg, 0.0, 360.0);
+            c.scalar("azimuth_jitter_deg", t.azimuth_jitter_deg, 0.0, 180.0);
+            err = err.or(c.error.take());
+        }
 
         let mut c = Check { prefix: "plant.leaf", error: None };
         let l = &self.leaf;
@@ -387,6 +548,13 @@ impl PlantConfig {
         c.span("cupping", l.cupping, 0.0, 1.0);
         c.scalar("azimuth_jitter_deg", l.azimuth_jitter_deg, 0.0, 180.0);
         err = err.or(c.error.take());
+        if let Some(side) = &l.side_shoot {
+            let mut c = Check { prefix: "plant.leaf.side_shoot", error: None };
+            c.count("leaves", side.leaves, 0, 3);
+            c.span("azimuth_offset_deg", side.azimuth_offset_deg, 0.0, 180.0);
+            c.span("stub_length", side.stub_length, 0.0, 0.5);
+            err = err.or(c.error.take());
+        }
 
         let mut c = Check { prefix: "plant.fruit", error: None };
         let f = &self.fruit;
@@ -444,6 +612,14 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         PlantConfig::default().validate().unwrap();
+        PlantConfig::greenhouse().validate().unwrap();
+        let g = PlantConfig::greenhouse();
+        assert_eq!(toml::from_str::<PlantConfig>(&toml::to_string(&g).unwrap()).unwrap(), g);
+        // The default serialises none of the optional features, so its files stay as they were.
+        let text = toml::to_string(&PlantConfig::default()).unwrap();
+        for key in ["path_width", "plant_density", "training", "side_shoot"] {
+            assert!(!text.contains(key), "{key} in {text}");
+        }
     }
 
     #[test]
