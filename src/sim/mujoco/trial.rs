@@ -3,7 +3,7 @@
 //! and a blow-up check after every step.
 
 use super::{BAD_WARNINGS, Data, MjScene, body_pose, rot_at};
-use crate::sim::backend::TrialRun;
+use crate::sim::model::TrialRun;
 use crate::sim::physics::SimScene;
 use crate::sim::push::{FingerPath, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, PushParams, PushPlan};
 use crate::sim::robot::{Mount, Robot};
@@ -211,6 +211,11 @@ impl MjScene {
             touched,
             steps: done,
             peak_stress: None,
+            // The sweep primitive (the only one MuJoCo runs): the whole path, no stop check.
+            stop: crate::sim::push::StopReason::SweepEnd,
+            travel: (plan.waypoints[2] - plan.waypoints[1]).length(),
+            final_joint_deg: None,
+            peak_force: max_impulse / self.opts.timestep as f32,
         }
     }
 }

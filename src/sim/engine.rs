@@ -1,0 +1,128 @@
+//! One interface to the engines that run a push: [`Engine`], implemented by Rapier's leaf chains
+//! ([`RapierChain`]), Rapier's soft blades ([`super::soft::SoftScene`]) and MuJoCo's chains
+//! ([`super::mujoco::MjScene`]). [`build_engine`] prepares the one a [`PhysicsModel`] names for a
+//! settled scene; the trials then only call [`Engine::push`] and [`Engine::settle_report`].
+
+use super::measure::Renderer;
+use super::model::{PhysicsModel, TrialRun};
+use super::physics::{SettleReport, SimScene};
+use super::push::{PushParams, PushPlan, execute_primitive};
+use super::robot::Robot;
+use anyhow::{Context, Result};
+
+/// A physics engine prepared for one settled scene.
+pub trait Engine: Send + Sync {
+    /// The physics model this engine runs.
+    fn model(&self) -> PhysicsModel;
+
+    /// How well this engine's settled scene reproduces the labelled geometry.
+    fn settle_report(&self, sim: &SimScene) -> SettleReport;
+
+    /// Runs `task` from the settled state and reports what it left.
+    fn push(&self, task: &PushTask) -> TrialRun;
+}
+
+/// One push to run: the settled scene, its renderer (for the hold primitive's stop check), the
+/// robot, the plan and its settings, the pushed leaf and the fruit it is pushed for.
+#[derive(Clone, Copy)]
+pub struct PushTask<'a> {
+    /// The settled scene.
+    pub sim: &'a SimScene,
+    /// Its renderer.
+    pub renderer: &'a Renderer,
+    /// The robot.
+    pub robot: &'a Robot,
+    /// The plan.
+    pub plan: &'a PushPlan,
+    /// Push settings (primitive included).
+    pub params: &'a PushParams,
+    /// The pushed leaf.
+    pub leaf: u32,
+    /// The fruit.
+    pub fruit: u32,
+}
+
+/// Rapier with rigid leaf chains: the settled world of [`SimScene`] itself, cloned per push.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RapierChain;
+
+impl Engine for RapierChain {
+    fn model(&self) -> PhysicsModel {
+        PhysicsModel::RapierChain
+    }
+
+    fn settle_report(&self, sim: &SimScene) -> SettleReport {
+        sim.settle
+    }
+
+    fn push(&self, t: &PushTask) -> TrialRun {
+        execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit).trial_run(t.sim)
+    }
+}
+
+impl Engine for super::soft::SoftScene {
+    fn model(&self) -> PhysicsModel {
+        PhysicsModel::RapierSoft
+    }
+
+    fn settle_report(&self, sim: &SimScene) -> SettleReport {
+        sim.settle
+    }
+
+    fn push(&self, t: &PushTask) -> TrialRun {
+        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf, t.fruit)
+    }
+}
+
+#[cfg(feature = "mujoco")]
+impl Engine for super::mujoco::MjScene {
+    fn model(&self) -> PhysicsModel {
+        PhysicsModel::MujocoChain
+    }
+
+    fn settle_report(&self, _sim: &SimScene) -> SettleReport {
+        *self.settle_report()
+    }
+
+    fn push(&self, t: &PushTask) -> TrialRun {
+        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf)
+    }
+}
+
+/// Settings of the engines beyond the settled Rapier scene.
+#[derive(Clone, Debug, Default)]
+pub struct EngineOptions {
+    /// Soft-leaf settings.
+    pub soft: super::soft::SoftOptions,
+    /// MuJoCo settings.
+    #[cfg(feature = "mujoco")]
+    pub mujoco: super::mujoco::MjOptions,
+}
+
+/// Prepares `model`'s engine for the settled scene `sim`; `pushed` are the leaves some trial
+/// pushes (calibrating a soft blade costs about a second, so only those become soft; neighbours
+/// that are never pushed stay chains, see [`super::soft`]).
+pub fn build_engine(
+    model: PhysicsModel,
+    sim: &SimScene,
+    robot: &Robot,
+    pushed: &[u32],
+    opts: &EngineOptions,
+) -> Result<Box<dyn Engine>> {
+    let _ = (robot, opts);
+    Ok(match model {
+        PhysicsModel::RapierChain => Box::new(RapierChain),
+        PhysicsModel::RapierSoft => {
+            Box::new(super::soft::SoftScene::build(sim, pushed, &opts.soft).context("soft leaves")?)
+        }
+        #[cfg(feature = "mujoco")]
+        PhysicsModel::MujocoChain => {
+            Box::new(super::mujoco::MjScene::build(sim, robot, &opts.mujoco).context("MuJoCo model")?)
+        }
+        #[cfg(not(feature = "mujoco"))]
+        PhysicsModel::MujocoChain => {
+            model.check_available()?;
+            anyhow::bail!("this build has no MuJoCo backend")
+        }
+    })
+}
