@@ -142,9 +142,9 @@ fn bad_input_gives_one_line_errors() {
     check(&["push", d, "--ranker", "random", "--out", o, "--min-union", "1.5"], "--min-union: 1.5 is outside [0, 1]");
     check(
         &["push", d, "--ranker", "random", "--out", o, "--push-distance=-0.01"],
-        "--push-distance: -0.01 must be positive",
+        "--push-distance: -0.01 is outside (0, 0.3]",
     );
-    check(&["push", d, "--ranker", "random", "--out", o, "--speed", "0"], "--speed: 0 must be positive");
+    check(&["push", d, "--ranker", "random", "--out", o, "--speed", "0"], "--speed: 0 is outside [0.01, 2]");
     check(&["push", d, "--ranker", "random", "--out", o, "--queries", "0"], "--queries: must be at least 1");
     check(&["push", d, "--ranker", "random:x", "--out", o], "--ranker: random:x: seed `x`");
     // A URDF without the named tip link, and one whose tip is a mesh.

@@ -187,7 +187,7 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         ("badminunion", "[push]\nmin_union = 1.5\n", "field `push.min_union`: 1.5 is outside [0, 1]"),
         ("badspeed", "[push]\nspeed = 0.0\n", "field `push.speed`"),
         ("badvalfraction", "val_fraction = 2.0\n", "field `val_fraction`: 2 is outside [0, 1]"),
-        ("zeroscenes", "scenes = 0\n", "field `scenes`: must be at least 1"),
+        ("zeroscenes", "scenes = 0\n", "field `scenes`: 0 is outside [1, 1000000]"),
         ("badsplit", "[eval]\nsplit = \"test\"\n", "field `eval.split`: unknown split `test`; valid: val, train, all"),
         ("badbackend", "[push]\nbackend = \"bullet\"\n", "backend"),
         ("badleafmodel", "[sweep]\n\"push.leaf_model\" = [\"chain\", \"jelly\"]\n", "push.leaf_model"),
