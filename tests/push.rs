@@ -199,11 +199,11 @@ fn bad_input_gives_one_line_errors() {
     check(&["push", d, "--ranker", "random", "--out", o, "--min-union", "1.5"], "--min-union: 1.5 is outside [0, 1]");
     check(
         &["push", d, "--ranker", "random", "--out", o, "--push-distance=-0.01"],
-        "--push-distance: -0.01 must be positive",
+        "--push-distance: -0.01 is outside (0, 0.3]",
     );
-    check(&["push", d, "--ranker", "random", "--out", o, "--speed", "0"], "--speed: 0 must be positive");
-    check(&["push", d, "--ranker", "random", "--out", o, "--max-push", "0"], "--max-push: 0 must be positive");
-    check(&["push", d, "--ranker", "random", "--out", o, "--max-force=-1"], "--max-force: -1 must be positive");
+    check(&["push", d, "--ranker", "random", "--out", o, "--speed", "0"], "--speed: 0 is outside [0.01, 2]");
+    check(&["push", d, "--ranker", "random", "--out", o, "--max-push", "0"], "--max-push: 0 is outside (0, 0.5]");
+    check(&["push", d, "--ranker", "random", "--out", o, "--max-force=-1"], "--max-force: -1 is outside (0, 100]");
     check(&["push", d, "--ranker", "random", "--out", o, "--primitive", "poke"], "--primitive");
     check(
         &["push", d, "--ranker", "random", "--out", o, "--primitive", "hold", "--leaf-model", "soft"],
