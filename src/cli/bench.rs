@@ -45,6 +45,10 @@ pub enum BenchCommand {
         /// Timed steps.
         #[arg(long, default_value_t = 10)]
         steps: usize,
+        /// Torch intra- and inter-op threads (default: torch's). With 1 (and `sgdor --threads 1`
+        /// for the preparation) the CPU times compare across loads.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        torch_threads: Option<u16>,
     },
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
@@ -106,9 +110,10 @@ impl BenchCommand {
                 }
             }
             #[cfg(feature = "learn")]
-            BenchCommand::Train { dir, preset, steps } => {
+            BenchCommand::Train { dir, preset, steps, torch_threads } => {
                 let cfg = sgdor::model::ModelConfig::preset(&preset)?;
-                println!("{}", bench::train::bench_train(&dir, &cfg, steps)?);
+                let opts = bench::train::TrainBenchOptions { steps, torch_threads: torch_threads.map(usize::from) };
+                println!("{}", bench::train::bench_train(&dir, &cfg, &opts)?);
             }
             BenchCommand::Generate { scenes, seed, no_labels } => {
                 println!("{}", bench::bench_generate(scenes, seed, !no_labels)?.summary());
