@@ -128,6 +128,74 @@ fn one_full_step_gives_every_parameter_a_gradient() {
     assert!(missing.is_empty(), "parameters without gradient: {missing:?}");
 }
 
+/// Largest |a − b| over two float tensors, and the largest |a| (for the message).
+fn max_diff(a: &tch::Tensor, b: &tch::Tensor) -> (f64, f64) {
+    assert_eq!(a.size(), b.size());
+    let d = (a - b).abs().max().double_value(&[]);
+    (d, a.abs().max().double_value(&[]))
+}
+
+/// The factored formulation (what training and inference run) computes the direct one's
+/// function: every output and every parameter's gradient of the full objective within 1e-5, on
+/// a fixed batch, for the model and the variants that change the occlusion module's inputs.
+/// Dropout is off: the factored occlusion module draws its masks on real pairs only.
+#[test]
+fn factored_outputs_and_gradients_equal_the_direct_formulation() {
+    use sgdor::model::Formulation;
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    for variant in ["M0", "A1", "B0", "B1"] {
+        let cfg = test_config().with_variant(variant).unwrap();
+        let model = Model::new(&cfg, 0).unwrap();
+        let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
+        let run = |form: Formulation| {
+            for (_, v) in model.vs.variables() {
+                let mut g = v.grad();
+                if g.defined() {
+                    let _ = g.zero_();
+                }
+            }
+            let out = model.net.forward_with(&b, Stage::Full, QueryMode::Labels, false, form).unwrap();
+            let tg = sgdor::train::targets::build_targets(&b, &out, &cfg, &[1.0; 4]).unwrap();
+            let losses = sgdor::train::targets::compute_losses(&out, &tg, &cfg, Stage::Full);
+            losses.total(&cfg.loss, Stage::Full).backward();
+            let o = out.occl.as_ref().unwrap();
+            let (f, l) = (o.union_logits.size()[0], out.max_leaves as i64);
+            let real = sgdor::train::targets::real_mask(&out, f, l).unsqueeze(1).expand([f, K as i64, l], false);
+            let h = out.heads.as_ref().unwrap();
+            let mut named: Vec<(String, tch::Tensor)> = vec![
+                ("local logits".into(), out.local_logits.detach()),
+                ("node logits".into(), h.node_logits.detach()),
+                ("offset".into(), h.offset.detach()),
+                ("extent".into(), h.extent.detach()),
+                ("exist logits".into(), h.exist_logits.detach()),
+                ("relation logits".into(), h.rel_logits.detach()),
+                ("union logits".into(), o.union_logits.detach()),
+                // Padded slots' scores mean nothing (every consumer masks them).
+                ("potential logits".into(), o.potential_logits.detach().masked_fill(&real.logical_not(), 0.0)),
+                ("rank logits".into(), o.rank_logits.detach()),
+                ("attention".into(), o.attention.detach()),
+            ];
+            let mut vars: Vec<(String, tch::Tensor)> = model.vs.variables().into_iter().collect();
+            vars.sort_by(|x, y| x.0.cmp(&y.0));
+            named.extend(vars.into_iter().map(|(n, v)| (format!("gradient of {n}"), v.grad().copy())));
+            named
+        };
+        let direct = run(Formulation::Direct);
+        let factored = run(Formulation::Factored);
+        let mut worst = (0.0, String::new(), 0.0);
+        for ((name, a), (_, b)) in direct.iter().zip(&factored) {
+            let (d, scale) = max_diff(a, b);
+            if d > worst.0 {
+                worst = (d, name.clone(), scale);
+            }
+        }
+        eprintln!("{variant}: largest difference {:.2e} ({}, largest |value| {:.2e})", worst.0, worst.1, worst.2);
+        assert!(worst.0 <= 1e-5, "{variant}: {} differs by {:.2e} (largest |value| {:.2e})", worst.1, worst.0, worst.2);
+    }
+}
+
 /// A narrow network (32 wide, 32 points per instance, 2 GNN layers, 1 attention layer, no
 /// dropout): a step costs a fraction of the cpu preset's, and the same layers are all there.
 fn overfit_config() -> ModelConfig {

@@ -49,6 +49,14 @@ pub enum BenchCommand {
         /// for the preparation) the CPU times compare across loads.
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
         torch_threads: Option<u16>,
+        /// The network's formulation: `factored` (what training runs) or `direct` (the
+        /// reference, every MLP on its concatenated input, as before the factoring).
+        #[arg(long, default_value = "factored", value_parser = ["factored", "direct"])]
+        formulation: String,
+        /// Print where a step's time goes instead (CPU ms of each module's forward and
+        /// backward, the Rust-side parts, both formulations), the least of this many repetitions.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        profile: Option<u16>,
     },
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
@@ -110,9 +118,22 @@ impl BenchCommand {
                 }
             }
             #[cfg(feature = "learn")]
-            BenchCommand::Train { dir, preset, steps, torch_threads } => {
+            BenchCommand::Train { dir, preset, steps, torch_threads, formulation, profile } => {
                 let cfg = sgdor::model::ModelConfig::preset(&preset)?;
-                let opts = bench::train::TrainBenchOptions { steps, torch_threads: torch_threads.map(usize::from) };
+                if let Some(reps) = profile {
+                    let parts = bench::train::profile_step(&dir, &cfg, reps.into(), torch_threads.map(usize::from))?;
+                    print!("{}", bench::train::profile_table(&parts));
+                    return Ok(());
+                }
+                let formulation = match formulation.as_str() {
+                    "direct" => sgdor::model::Formulation::Direct,
+                    _ => sgdor::model::Formulation::Factored,
+                };
+                let opts = bench::train::TrainBenchOptions {
+                    steps,
+                    torch_threads: torch_threads.map(usize::from),
+                    formulation,
+                };
                 println!("{}", bench::train::bench_train(&dir, &cfg, &opts)?);
             }
             BenchCommand::Generate { scenes, seed, no_labels } => {

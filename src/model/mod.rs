@@ -9,7 +9,8 @@
 //! * [`occlusion`]: the direction-conditioned leaf-set attention module.
 //! * [`losses`]: the training objectives.
 //! * [`input`]: point sampling, augmentation and targets from a scene.
-//! * [`net`]: the network end to end.
+//! * [`net`]: the network end to end; [`formulation`]: the reference and the factored (fast)
+//!   formulation of the same function.
 //! * [`checkpoint`]: safetensors weights + config JSON.
 //! * [`infer`]: one forward pass of a checkpoint; [`predict`]: `sgdor predict`'s scene graph
 //!   (the `model:PATH` ranker is `rank::model_ranker`).
@@ -17,6 +18,7 @@
 pub mod attention;
 pub mod checkpoint;
 pub mod config;
+pub mod formulation;
 pub mod gine;
 pub mod heads;
 pub mod infer;
@@ -31,4 +33,5 @@ pub mod predict;
 
 pub use checkpoint::Model;
 pub use config::{ModelConfig, VARIANTS};
+pub use formulation::Formulation;
 pub use net::{Output, PreparedBatch, QueryMode, SgDor};

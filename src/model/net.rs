@@ -6,9 +6,10 @@
 //! the backbone, the heads and the occlusion module.
 
 use super::config::{ModelConfig, NUM_CLASSES, NodeFeatures};
+use super::formulation::Formulation;
 use super::gine::{EdgeTensors, ResGine};
 use super::heads::{HeadOutputs, Heads};
-use super::input::{SceneSource, stem_axis};
+use super::input::{FruitTarget, SceneSource, stem_axis};
 use super::local_head::LocalHead;
 use super::losses::Stage;
 use super::occlusion::{CUE_DIM, OcclusionInput, OcclusionModule, OcclusionOutputs};
@@ -32,11 +33,14 @@ pub const POS_SCALE: f32 = 10.0;
 pub struct SgDor {
     /// Its configuration.
     pub cfg: ModelConfig,
-    encoder: PointNetMsg,
-    local: LocalHead,
-    gnn: Option<ResGine>,
-    heads: Heads,
-    occl: OcclusionModule,
+    /// The formulation [`SgDor::forward`] uses (default [`Formulation::Factored`]; `Direct` is
+    /// the slower reference, for comparisons).
+    pub formulation: Formulation,
+    pub(crate) encoder: PointNetMsg,
+    pub(crate) local: LocalHead,
+    pub(crate) gnn: Option<ResGine>,
+    pub(crate) heads: Heads,
+    pub(crate) occl: OcclusionModule,
 }
 
 /// A batch ready for the forward pass (CPU-side work done: sampling, FPS, ball queries).
@@ -115,7 +119,7 @@ pub struct Output {
     pub max_leaves: usize,
 }
 
-fn argmax_classes(logits: &Tensor) -> Result<Vec<OrganClass>> {
+pub(crate) fn argmax_classes(logits: &Tensor) -> Result<Vec<OrganClass>> {
     let v: Vec<i64> = Vec::<i64>::try_from(logits.argmax(-1, false).to_device(Device::Cpu))
         .context("cannot read the predicted classes")?;
     Ok(v.into_iter().map(|c| OrganClass::from_id(c as u8).unwrap_or(OrganClass::Leaf)).collect())
@@ -167,6 +171,7 @@ impl SgDor {
             .then(|| ResGine::new(root / "gnn", d + NUM_CLASSES, cfg.gnn_hidden, cfg.gnn_layers, cfg.dropout));
         Self {
             cfg: cfg.clone(),
+            formulation: Formulation::Factored,
             encoder: PointNetMsg::new(root / "encoder", &cfg.encoder),
             local: LocalHead::new(root / "local_head", d, cfg.local_hidden, cfg.dropout),
             gnn,
@@ -178,10 +183,22 @@ impl SgDor {
     /// Forward pass up to `stage`. Fails only if a tensor the pass reads back (predicted
     /// classes, offsets) cannot be converted.
     pub fn forward(&self, batch: &PreparedBatch, stage: Stage, mode: QueryMode, train: bool) -> Result<Output> {
+        self.forward_with(batch, stage, mode, train, self.formulation)
+    }
+
+    /// [`SgDor::forward`] in the given formulation.
+    pub fn forward_with(
+        &self,
+        batch: &PreparedBatch,
+        stage: Stage,
+        mode: QueryMode,
+        train: bool,
+        formulation: Formulation,
+    ) -> Result<Output> {
         let n = batch.nodes() as i64;
         let np = self.cfg.encoder.points as i64;
         let pts = Tensor::from_slice(&batch.points).view([n * np, 3]);
-        let h_id = self.encoder.forward(&pts, &batch.index);
+        let h_id = self.encoder.forward_with(&pts, &batch.index, formulation);
         let local_logits = self.local.forward(&h_id, train);
         let mut out = Output {
             local_logits,
@@ -197,35 +214,9 @@ impl SgDor {
         }
         // Type-aware candidate graph from the local head's classes.
         let local_classes = argmax_classes(&out.local_logits)?;
-        let (mut src, mut dst, mut gfeat, mut prior) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (s, scene) in batch.scenes.iter().enumerate() {
-            let base = batch.node_offset[s];
-            let nodes: Vec<Node> = scene
-                .nodes
-                .iter()
-                .enumerate()
-                .map(|(i, nd)| Node { class: local_classes[base + i], ..nd.clone() })
-                .collect();
-            let g = build_candidate_graph(nodes, &self.cfg.graph);
-            for e in &g.edges {
-                src.push((base + e.src) as i64);
-                dst.push((base + e.dst) as i64);
-                let dc = e.delta * POS_SCALE;
-                let d = e.distance * POS_SCALE;
-                gfeat.extend([dc.x, dc.y, dc.z, d]);
-                let flag = |b: u8| if e.sources & b != 0 { 1.0 } else { 0.0 };
-                prior.extend([dc.x, dc.y, dc.z, d, flag(EDGE_KNN), flag(EDGE_RADIUS), flag(EDGE_STEM)]);
-            }
-            out.edge_offset.push(src.len());
-            out.graphs.push(g);
-        }
-        let e = src.len() as i64;
-        let edges = EdgeTensors {
-            src: Tensor::from_slice(&src),
-            dst: Tensor::from_slice(&dst),
-            feat: Tensor::from_slice(&gfeat).view([e, 4]),
-        };
-        let prior = Tensor::from_slice(&prior).view([e, 7]);
+        let (graphs, edge_offset, edges, prior) = candidate_edges(batch, &local_classes, &self.cfg.graph);
+        out.graphs = graphs;
+        out.edge_offset = edge_offset;
         let h = match (&self.gnn, self.cfg.node_features) {
             (Some(gnn), nf) => {
                 let h_gnn = gnn.forward(
@@ -237,7 +228,7 @@ impl SgDor {
             }
             (None, _) => h_id,
         };
-        let heads = self.heads.forward(&h, &edges.src, &edges.dst, &prior, train);
+        let heads = self.heads.forward_with(&h, &edges.src, &edges.dst, &prior, train, formulation);
         let need_pred = mode != QueryMode::Labels && stage == Stage::Full;
         let (node_classes, offsets_m) = if need_pred {
             let unit = self.cfg.loss.geom_unit as f32;
@@ -259,26 +250,10 @@ impl SgDor {
             let classes = if need_pred { &node_classes[base..batch.node_offset[s + 1]] } else { &[][..] };
             let offs = if need_pred { &offsets_m[base..batch.node_offset[s + 1]] } else { &[][..] };
             let qs: Vec<Query> = match mode {
-                QueryMode::Labels | QueryMode::LabelsPredictedFrames => scene
-                    .targets
-                    .as_ref()
-                    .map(|t| {
-                        t.fruits
-                            .iter()
-                            .enumerate()
-                            .map(|(ti, f)| Query {
-                                fruit: f.node,
-                                frame: if mode == QueryMode::Labels {
-                                    f.frame
-                                } else {
-                                    predicted_frame(scene, classes, offs, f.node)
-                                },
-                                leaves: f.leaves.clone(),
-                                target: Some(ti),
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default(),
+                QueryMode::Labels => scene_label_queries(scene, |f| f.frame),
+                QueryMode::LabelsPredictedFrames => {
+                    scene_label_queries(scene, |f| predicted_frame(scene, classes, offs, f.node))
+                }
                 QueryMode::Predicted => {
                     let r = self.cfg.occlusion.candidate_radius;
                     (0..scene.nodes.len())
@@ -298,47 +273,105 @@ impl SgDor {
             };
             out.queries.push(qs);
         }
-        let f: usize = out.queries.iter().map(|q| q.len()).sum();
-        let l = out.queries.iter().flatten().map(|q| q.leaves.len()).max().unwrap_or(0).max(1);
+        let (inp, l) = occlusion_input(batch, &out.queries);
         out.max_leaves = l;
-        let mut fruit_idx = Vec::with_capacity(f);
-        let mut leaf_idx = vec![0i64; f * l];
-        let mut mask = vec![false; f * l];
-        let mut pair = vec![0f32; f * l * PAIR_GEOMETRY_DIM];
-        let mut cues = vec![0f32; f * K * l * CUE_DIM];
-        let mut qi = 0;
-        for (s, scene) in batch.scenes.iter().enumerate() {
-            let base = batch.node_offset[s];
-            for q in &out.queries[s] {
-                fruit_idx.push((base + q.fruit) as i64);
-                let fnode = &scene.nodes[q.fruit];
-                let dirs = q.frame.directions();
-                for (j, leaf) in q.leaves.iter().enumerate() {
-                    let Some(leaf) = *leaf else { continue };
-                    let lnode = &scene.nodes[leaf];
-                    leaf_idx[qi * l + j] = (base + leaf) as i64;
-                    mask[qi * l + j] = true;
-                    let g = scaled_pair_geometry(&q.frame, fnode, lnode);
-                    pair[(qi * l + j) * PAIR_GEOMETRY_DIM..][..PAIR_GEOMETRY_DIM].copy_from_slice(&g);
-                    for (k, d) in dirs.iter().enumerate() {
-                        let r = direction_cues(*d, fnode.centroid, lnode.centroid);
-                        let at = ((qi * K + k) * l + j) * CUE_DIM;
-                        cues[at] = r[0] * POS_SCALE;
-                        cues[at + 1] = r[1] * POS_SCALE;
-                    }
-                }
-                qi += 1;
-            }
-        }
-        let (fi, li) = (f as i64, l as i64);
-        let inp = OcclusionInput {
-            fruit: Tensor::from_slice(&fruit_idx),
-            leaf: Tensor::from_slice(&leaf_idx).view([fi, li]),
-            mask: Tensor::from_slice(&mask).view([fi, li]),
-            pair: Tensor::from_slice(&pair).view([fi, li, PAIR_GEOMETRY_DIM as i64]),
-            cues: Tensor::from_slice(&cues).view([fi, K as i64, li, CUE_DIM as i64]),
-        };
-        out.occl = Some(self.occl.forward(&h, &inp, train));
+        out.occl = Some(self.occl.forward_with(&h, &inp, train, formulation));
         Ok(out)
     }
+}
+
+/// The labels' queries of one scene (fruits, candidates), frames from `frame`.
+fn scene_label_queries(scene: &SceneSource, frame: impl Fn(&FruitTarget) -> FruitFrame) -> Vec<Query> {
+    let Some(t) = scene.targets.as_ref() else { return Vec::new() };
+    t.fruits
+        .iter()
+        .enumerate()
+        .map(|(ti, f)| Query { fruit: f.node, frame: frame(f), leaves: f.leaves.clone(), target: Some(ti) })
+        .collect()
+}
+
+/// The occlusion queries of [`QueryMode::Labels`] per scene of `batch`.
+pub fn label_queries(batch: &PreparedBatch) -> Vec<Vec<Query>> {
+    batch.scenes.iter().map(|s| scene_label_queries(s, |f| f.frame)).collect()
+}
+
+/// The candidate graph of every scene of `batch` built with node classes `classes` (batch
+/// order), as tensors: graphs, first edge per scene (plus the total), GINE edges and the edge
+/// prior w_uv `[E, 7]`.
+pub fn candidate_edges(
+    batch: &PreparedBatch,
+    classes: &[OrganClass],
+    cfg: &crate::graph::GraphConfig,
+) -> (Vec<CandidateGraph>, Vec<usize>, EdgeTensors, Tensor) {
+    let (mut graphs, mut edge_offset) = (Vec::new(), vec![0]);
+    let (mut src, mut dst, mut gfeat, mut prior) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (s, scene) in batch.scenes.iter().enumerate() {
+        let base = batch.node_offset[s];
+        let nodes: Vec<Node> =
+            scene.nodes.iter().enumerate().map(|(i, nd)| Node { class: classes[base + i], ..nd.clone() }).collect();
+        let g = build_candidate_graph(nodes, cfg);
+        for e in &g.edges {
+            src.push((base + e.src) as i64);
+            dst.push((base + e.dst) as i64);
+            let dc = e.delta * POS_SCALE;
+            let d = e.distance * POS_SCALE;
+            gfeat.extend([dc.x, dc.y, dc.z, d]);
+            let flag = |b: u8| if e.sources & b != 0 { 1.0 } else { 0.0 };
+            prior.extend([dc.x, dc.y, dc.z, d, flag(EDGE_KNN), flag(EDGE_RADIUS), flag(EDGE_STEM)]);
+        }
+        edge_offset.push(src.len());
+        graphs.push(g);
+    }
+    let e = src.len() as i64;
+    let edges = EdgeTensors {
+        src: Tensor::from_slice(&src),
+        dst: Tensor::from_slice(&dst),
+        feat: Tensor::from_slice(&gfeat).view([e, 4]),
+    };
+    let prior = Tensor::from_slice(&prior).view([e, 7]);
+    (graphs, edge_offset, edges, prior)
+}
+
+/// The occlusion input of `queries` (per scene of `batch`) and the padded candidate count L.
+pub fn occlusion_input(batch: &PreparedBatch, queries: &[Vec<Query>]) -> (OcclusionInput, usize) {
+    let f: usize = queries.iter().map(|q| q.len()).sum();
+    let l = queries.iter().flatten().map(|q| q.leaves.len()).max().unwrap_or(0).max(1);
+    let mut fruit_idx = Vec::with_capacity(f);
+    let mut leaf_idx = vec![0i64; f * l];
+    let mut mask = vec![false; f * l];
+    let mut pair = vec![0f32; f * l * PAIR_GEOMETRY_DIM];
+    let mut cues = vec![0f32; f * K * l * CUE_DIM];
+    let mut qi = 0;
+    for (s, scene) in batch.scenes.iter().enumerate() {
+        let base = batch.node_offset[s];
+        for q in &queries[s] {
+            fruit_idx.push((base + q.fruit) as i64);
+            let fnode = &scene.nodes[q.fruit];
+            let dirs = q.frame.directions();
+            for (j, leaf) in q.leaves.iter().enumerate() {
+                let Some(leaf) = *leaf else { continue };
+                let lnode = &scene.nodes[leaf];
+                leaf_idx[qi * l + j] = (base + leaf) as i64;
+                mask[qi * l + j] = true;
+                let g = scaled_pair_geometry(&q.frame, fnode, lnode);
+                pair[(qi * l + j) * PAIR_GEOMETRY_DIM..][..PAIR_GEOMETRY_DIM].copy_from_slice(&g);
+                for (k, d) in dirs.iter().enumerate() {
+                    let r = direction_cues(*d, fnode.centroid, lnode.centroid);
+                    let at = ((qi * K + k) * l + j) * CUE_DIM;
+                    cues[at] = r[0] * POS_SCALE;
+                    cues[at + 1] = r[1] * POS_SCALE;
+                }
+            }
+            qi += 1;
+        }
+    }
+    let (fi, li) = (f as i64, l as i64);
+    let inp = OcclusionInput {
+        fruit: Tensor::from_slice(&fruit_idx),
+        leaf: Tensor::from_slice(&leaf_idx).view([fi, li]),
+        mask: Tensor::from_slice(&mask).view([fi, li]),
+        pair: Tensor::from_slice(&pair).view([fi, li, PAIR_GEOMETRY_DIM as i64]),
+        cues: Tensor::from_slice(&cues).view([fi, K as i64, li, CUE_DIM as i64]),
+    };
+    (inp, l)
 }

@@ -5,6 +5,7 @@
 //! and max-pools run in libtorch on the whole batch of instances at once.
 
 use super::config::{EncoderConfig, SaLevel};
+use super::formulation::Formulation;
 use rayon::prelude::*;
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
@@ -145,6 +146,39 @@ impl SharedMlp {
         }
         Self { layers }
     }
+
+    /// The MLP on `[…, G, C]` groups, max-pooled over the group axis `G` → `[…, W]`.
+    ///
+    /// `Factored` pools before the last ReLU (ReLU is monotone, so `max ∘ ReLU = ReLU ∘ max`
+    /// and the gradient is the same: zero where the maximum is not positive) and with `max`
+    /// instead of `amax` (one scatter backward instead of the tie-splitting mask; ties between
+    /// distinct positive activations aside, duplicates from the ball query's padding are the
+    /// same point, whose gradient sums to the same either way). `first` is the first layer's
+    /// pre-activation when the caller computed it (see [`SharedMlp::first_weight`]).
+    fn forward_max_pool(&self, xs: &Tensor, first: Option<Tensor>, formulation: Formulation) -> Tensor {
+        let axis = xs.dim() as i64 - 2;
+        if formulation == Formulation::Direct {
+            return self.forward(xs).amax([axis], false);
+        }
+        let n = self.layers.len();
+        let mut x = xs.shallow_clone();
+        for (i, (lin, ln)) in self.layers.iter().enumerate() {
+            x = match (i, &first) {
+                (0, Some(pre)) => pre.apply(ln),
+                _ => x.apply(lin).apply(ln),
+            };
+            if i + 1 < n {
+                x = x.relu();
+            }
+        }
+        x.max_dim(axis, false).0.relu()
+    }
+
+    /// Columns `start..start + len` of the first layer's weight (a view, `[W₀, len]`) and its bias.
+    fn first_weight(&self, start: i64, len: i64) -> (Tensor, Option<&Tensor>) {
+        let lin = &self.layers[0].0;
+        (lin.ws.narrow(1, start, len), lin.bs.as_ref())
+    }
 }
 
 impl Module for SharedMlp {
@@ -178,7 +212,18 @@ impl SaModule {
     }
 
     /// `xyz` `[B·n, 3]`, `feat` `[B·n, C]` or None → (`[B·npoint, 3]`, `[B·npoint, C']`).
-    fn forward(&self, xyz: &Tensor, feat: Option<&Tensor>, idx: &LevelIndex, b: usize) -> (Tensor, Tensor) {
+    ///
+    /// `Factored` multiplies the feature block of the first layer once per input point and
+    /// gathers the products (`W [Δx ‖ f_g] = W_x Δx + (W_f f)_g`; each point is in several groups)
+    /// instead of gathering and concatenating the features.
+    fn forward(
+        &self,
+        xyz: &Tensor,
+        feat: Option<&Tensor>,
+        idx: &LevelIndex,
+        b: usize,
+        formulation: Formulation,
+    ) -> (Tensor, Tensor) {
         let dev = xyz.device();
         let cidx = Tensor::from_slice(&idx.centroids).to_device(dev);
         let new_xyz = xyz.index_select(0, &cidx); // [B·np, 3]
@@ -188,14 +233,27 @@ impl SaModule {
             let gidx = Tensor::from_slice(&idx.groups[s]).to_device(dev);
             let gx = xyz.index_select(0, &gidx).view([(b * self.npoint) as i64, ns, 3]);
             let rel = (gx - new_xyz.unsqueeze(1)) / self.radii[s];
-            let input = match feat {
-                Some(f) => {
+            let rows = (b * self.npoint) as i64;
+            let pooled = match (feat, formulation) {
+                (Some(f), Formulation::Direct) => {
                     let c = f.size()[1];
-                    Tensor::cat(&[rel, f.index_select(0, &gidx).view([(b * self.npoint) as i64, ns, c])], 2)
+                    let input = Tensor::cat(&[rel, f.index_select(0, &gidx).view([rows, ns, c])], 2);
+                    mlp.forward_max_pool(&input, None, formulation)
                 }
-                None => rel,
+                (Some(f), Formulation::Factored) => {
+                    let (w_x, bias) = mlp.first_weight(0, 3);
+                    let (w_f, _) = mlp.first_weight(3, f.size()[1]);
+                    let per_point = f.matmul(&w_f.tr()); // [B·n, W₀]
+                    let w0 = per_point.size()[1];
+                    let mut pre = rel.matmul(&w_x.tr()) + per_point.index_select(0, &gidx).view([rows, ns, w0]);
+                    if let Some(bias) = bias {
+                        pre += bias;
+                    }
+                    mlp.forward_max_pool(&rel, Some(pre), formulation)
+                }
+                (None, _) => mlp.forward_max_pool(&rel, None, formulation),
             };
-            outs.push(mlp.forward(&input).amax([1], false));
+            outs.push(pooled);
         }
         (new_xyz, Tensor::cat(&outs, 1))
     }
@@ -224,11 +282,16 @@ impl PointNetMsg {
 
     /// `points` `[B·N_p, 3]` (metres, centred per instance) with its precomputed `index`.
     pub fn forward(&self, points: &Tensor, index: &EncoderIndex) -> Tensor {
+        self.forward_with(points, index, Formulation::Factored)
+    }
+
+    /// [`PointNetMsg::forward`] in the given formulation (both compute the same function).
+    pub fn forward_with(&self, points: &Tensor, index: &EncoderIndex, formulation: Formulation) -> Tensor {
         let b = index.instances;
         let mut xyz = points.shallow_clone();
         let mut feat: Option<Tensor> = None;
         for (m, idx) in self.levels.iter().zip(&index.levels) {
-            let (nx, nf) = m.forward(&xyz, feat.as_ref(), idx, b);
+            let (nx, nf) = m.forward(&xyz, feat.as_ref(), idx, b, formulation);
             xyz = nx;
             feat = Some(nf);
         }
@@ -239,7 +302,7 @@ impl PointNetMsg {
             None => x,
         };
         let c = input.size()[1];
-        self.global.forward(&input.view([b as i64, n_last, c])).amax([1], false).to_kind(Kind::Float)
+        self.global.forward_max_pool(&input.view([b as i64, n_last, c]), None, formulation).to_kind(Kind::Float)
     }
 }
 
