@@ -101,8 +101,8 @@ impl OcclusionModule {
         self.forward_with(h, inp, train, Formulation::Factored)
     }
 
-    /// [`OcclusionModule::forward`] in the given formulation (both compute the same function,
-    /// drawing the same dropout masks in the same order).
+    /// [`OcclusionModule::forward`] in the given formulation (both compute the same function;
+    /// with dropout on, `Factored` draws its per-leaf masks on the real pairs only).
     pub fn forward_with(
         &self,
         h: &Tensor,
