@@ -45,6 +45,18 @@ pub enum BenchCommand {
         /// Timed steps.
         #[arg(long, default_value_t = 10)]
         steps: usize,
+        /// Torch intra- and inter-op threads (default: torch's). With 1 (and `sgdor --threads 1`
+        /// for the preparation) the CPU times compare across loads.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        torch_threads: Option<u16>,
+        /// The network's formulation: `factored` (what training runs) or `direct` (the
+        /// reference, every MLP on its concatenated input, as before the factoring).
+        #[arg(long, default_value = "factored", value_parser = ["factored", "direct"])]
+        formulation: String,
+        /// Print where a step's time goes instead (CPU ms of each module's forward and
+        /// backward, the Rust-side parts, both formulations), the least of this many repetitions.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        profile: Option<u16>,
     },
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
@@ -109,9 +121,23 @@ impl BenchCommand {
                 }
             }
             #[cfg(feature = "learn")]
-            BenchCommand::Train { dir, preset, steps } => {
+            BenchCommand::Train { dir, preset, steps, torch_threads, formulation, profile } => {
                 let cfg = sgdor::model::ModelConfig::preset(&preset)?;
-                println!("{}", bench::train::bench_train(&dir, &cfg, steps)?);
+                if let Some(reps) = profile {
+                    let parts = bench::train::profile_step(&dir, &cfg, reps.into(), torch_threads.map(usize::from))?;
+                    print!("{}", bench::train::profile_table(&parts));
+                    return Ok(());
+                }
+                let formulation = match formulation.as_str() {
+                    "direct" => sgdor::model::Formulation::Direct,
+                    _ => sgdor::model::Formulation::Factored,
+                };
+                let opts = bench::train::TrainBenchOptions {
+                    steps,
+                    torch_threads: torch_threads.map(usize::from),
+                    formulation,
+                };
+                println!("{}", bench::train::bench_train(&dir, &cfg, &opts)?);
             }
             BenchCommand::Generate { scenes, seed, no_labels, preset } => {
                 let config = super::dataset::parse_preset(&preset)?.config();
