@@ -378,7 +378,7 @@ fn a_cloud_of_too_many_instances_is_refused_by_predict() {
     };
     let p = t.path().join("many.ply");
     std::fs::write(&p, sgdor::cloud::ply::cloud_to_ply_bytes(&c).unwrap()).unwrap();
-    let e = sgdor::model::predict::read_input(&p).err().unwrap().to_string();
+    let e = sgdor::model::predict::read_input(&p, None).err().unwrap().to_string();
     assert!(e.contains("many.ply") && e.contains("instances"), "{e}");
 }
 

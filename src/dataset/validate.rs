@@ -58,6 +58,7 @@ mod tests {
             labels: true,
             config: GeneratorConfig::default(),
             split: Split::new(10, 0.2, 5),
+            scene_files: Vec::new(),
         }
     }
 
