@@ -186,7 +186,8 @@ fn fuzz_manifest_and_scene_folder() {
     let seed = std::fs::read(fixture().join("manifest.json")).unwrap();
     fuzz("manifest.json", &seed, &|b| {
         std::fs::write(ds.join("manifest.json"), b)?;
-        sgdor::dataset::manifest::read_manifest(ds).map(|_| ())
+        // The reader of the file itself; the scene files' size check needs the scenes.
+        sgdor::dataset::manifest::read_manifest_unchecked(ds).map(|_| ())
     });
 }
 

@@ -280,7 +280,7 @@ fn label_eval_push_merge_and_sweep_leave_nothing_after_an_error() {
     let e = f.path("e.csv");
     refused(
         &["eval", s(&ds), "--ranker", "random", "--out", s(&e), "--per-query", s(&e)],
-        &["e.csv", "two different outputs"],
+        &["e.csv", "the same file as --out"],
     );
     let blocker = f.path("file");
     std::fs::write(&blocker, "x").unwrap();

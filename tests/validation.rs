@@ -58,10 +58,17 @@ fn eval_refused(ds: &Path, ranker: &str, needles: &[&str]) {
     assert!(!out.exists(), "output written after an error");
 }
 
-/// A fresh copy of the shared dataset in `root/name`, edited by `edit(copy)`.
+/// A fresh copy of the shared dataset in `root/name`, edited by `edit(copy)`. The copy's
+/// manifest is made a format-1 one (no file records), so what reads it meets the edited
+/// contents rather than the size check that would refuse any edited file first.
 fn edited(base: &Path, root: &Path, name: &str, edit: impl FnOnce(&Path)) -> PathBuf {
     let ds = root.join(name);
     copy_dataset(base, &ds);
+    let mp = ds.join("manifest.json");
+    let mut m = read_json(&mp);
+    m["format"] = Value::from(sgdor::dataset::manifest::MANIFEST_FORMAT_V1);
+    m.as_object_mut().unwrap().remove("scene_files");
+    write_json(&mp, &m);
     edit(&ds);
     ds
 }
