@@ -1,33 +1,10 @@
 //! The binary as a user meets it: datasets on disk, determinism, resume, and bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn sgdor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// All files under `dir` as (relative path, bytes), sorted.
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
+mod common;
+use common::{sgdor, stderr, tree};
 
 fn generate(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["generate", "--scenes", "4", "--seed", "7", "--out", out.to_str().unwrap()];

@@ -4,34 +4,11 @@
 use sgdor::dataset::Preset;
 use sgdor::plant::placement::organs_intersect;
 use sgdor::plant::{OrganClass, OrganParams, Scene, generate_scene};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-fn sgdor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// All files under `dir` as (relative path, bytes), sorted.
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
+mod common;
+use common::{sgdor, stderr, tree};
 
 fn greenhouse_scenes() -> Vec<Scene> {
     let cfg = Preset::Greenhouse.config().plant;

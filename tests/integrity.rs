@@ -5,8 +5,11 @@
 
 use sgdor::util::lock::FolderLock;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{sgdor, stderr};
 
 const CONFIG: &str = "[plant.row]\nrows = 1\nstems_per_row = [2, 3]\n";
 
@@ -24,14 +27,6 @@ queries_per_scene = 2
 [sweep]
 "plant.leaf.per_node" = [1, 2]
 "#;
-
-fn sgdor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

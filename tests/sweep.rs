@@ -3,6 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::{sgdor};
+
 const SCENARIO: &str = r#"
 name = "t"
 seed = 3
@@ -17,10 +20,6 @@ queries_per_scene = 2
 [sweep]
 "plant.leaf.per_node" = [1, 2]
 "#;
-
-fn sgdor(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
-}
 
 fn sweep(scenario: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut a = vec!["sweep", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()];

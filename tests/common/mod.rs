@@ -129,6 +129,29 @@ pub fn sgdor(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_sgdor")).args(args).output().expect("run sgdor")
 }
 
+/// A run's standard error as text.
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// All files under `dir` as (relative path, bytes), sorted.
+pub fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
 /// Fruit and leaf ids of [`one_leaf_scene`].
 pub const ONE_LEAF_FRUIT: u32 = 2;
 /// The leaf of [`one_leaf_scene`].
