@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod common;
-use common::{sgdor};
+use common::sgdor;
 
 const SCENARIO: &str = r#"
 name = "t"
