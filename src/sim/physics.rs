@@ -543,6 +543,14 @@ impl SimScene {
         steps
     }
 
+    /// The world a trial starts from, for the pushes it will run in order (leaf, plan): today a clone
+    /// of the whole settled world. The one place a trial world is made, so that what a push can
+    /// touch (local physics) is decided here and nowhere else.
+    pub fn trial_world(&self, pushes: &[(u32, &super::push::PushPlan)]) -> World {
+        let _ = pushes;
+        self.world.clone()
+    }
+
     /// Relative rotation parent⁻¹ · child of joint `j` in `world`.
     pub fn relative_rotation(&self, world: &World, j: usize) -> Rotation {
         let info = &self.joints[j];

@@ -533,7 +533,7 @@ fn drive(
 /// Executes a plan on a clone of the settled world with the v1 sweep (whatever
 /// `params.primitive` says; [`execute_primitive`] dispatches on it).
 pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32) -> PushRun {
-    let mut world = sim.world.clone();
+    let mut world = sim.trial_world(&[(leaf, plan)]);
     let rot = plan.rotation;
     if let Some(reason) = unreachable(robot, plan) {
         return failed(world, robot, plan, reason);
@@ -622,7 +622,7 @@ pub fn execute_hold(
     leaf: u32,
     fruit: u32,
 ) -> PushRun {
-    let mut world = sim.world.clone();
+    let mut world = sim.trial_world(&[(leaf, plan)]);
     let rot = plan.rotation;
     if let Some(reason) = unreachable(robot, plan) {
         return failed(world, robot, plan, reason);
