@@ -59,6 +59,7 @@ fn resume_after_a_kill_gives_identical_outputs() {
         "eval.csv",
         "trials.csv",
         "queries.csv",
+        "pairs.csv",
         "summary.csv",
         "ndcg3_by_ranker.png",
         "gain1_by_ranker.png",
@@ -129,6 +130,62 @@ fn shards_merged_equal_the_unsharded_run() {
     let o = sgdor(&["merge", a.to_str().unwrap(), "--out", t.path().join("m2").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not finished"));
+}
+
+/// Rows of a CSV file keyed by the named columns, each row as column → value.
+fn csv_maps(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    r.records().map(|rec| header.iter().cloned().zip(rec.unwrap().iter().map(String::from)).collect()).collect()
+}
+
+#[test]
+fn the_sweep_pairs_pool_the_replicate_cells_and_merge_and_report_carry_them() {
+    let (t, s) = setup();
+    let out = t.path().join("out");
+    let o = sweep(&s, &out, &[]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("paired (pairs.csv), plant.leaf.per_node=1"));
+    let pooled = csv_maps(&out.join("pairs.csv"));
+    // Cells 0, 1: per_node 1, replicates 0 and 1; cells 2, 3: per_node 2.
+    let cells: Vec<Vec<_>> = (0..4).map(|c| csv_maps(&out.join(format!("cells/{c:04}/pairs.csv")))).collect();
+    assert!(!pooled.is_empty());
+    for row in &pooled {
+        let group = if row["plant.leaf.per_node"] == "1" { [0, 1] } else { [2, 3] };
+        let same = |r: &&std::collections::HashMap<String, String>| {
+            ["ranker_a", "ranker_b", "metric"].iter().all(|k| r[*k] == row[*k])
+        };
+        let parts: Vec<_> = group.iter().map(|&c| cells[c].iter().find(same).unwrap()).collect();
+        let n: usize = parts.iter().map(|p| p["n"].parse::<usize>().unwrap()).sum();
+        assert_eq!(row["n"].parse::<usize>().unwrap(), n, "{row:?}");
+        let scenes: usize = parts.iter().map(|p| p["scenes"].parse::<usize>().unwrap()).sum();
+        assert_eq!(row["scenes"].parse::<usize>().unwrap(), scenes, "{row:?}");
+        // The pooled mean Δ is the n-weighted mean of the cells' means (the pool reads queries.csv,
+        // whose gains have 6 decimals; a cell's own pairs come from the unrounded gains).
+        if n > 0 {
+            let weighted: f64 = parts
+                .iter()
+                .map(|p| p["n"].parse::<f64>().unwrap() * p["mean_delta"].parse::<f64>().unwrap_or(0.0))
+                .sum::<f64>()
+                / n as f64;
+            let mean: f64 = row["mean_delta"].parse().unwrap();
+            assert!((mean - weighted).abs() < 1e-6, "{row:?}: {mean} vs {weighted}");
+        }
+    }
+    // merge carries the cells' pairs files; report prints the pooled table, one row per pair row.
+    let merged = t.path().join("merged");
+    let o = sgdor(&["merge", out.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for c in 0..4 {
+        let p = format!("cells/{c:04}/pairs.csv");
+        assert_eq!(std::fs::read(out.join(&p)).unwrap(), std::fs::read(merged.join(&p)).unwrap(), "{p}");
+    }
+    assert_eq!(std::fs::read(out.join("pairs.csv")).unwrap(), std::fs::read(merged.join("pairs.csv")).unwrap());
+    let table = t.path().join("pairs-table.csv");
+    let o = sgdor(&["report", merged.to_str().unwrap(), "--table", "push", "--out", table.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(md.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 2 |")).count(), pooled.len(), "{md}");
+    assert_eq!(csv_maps(&table).len(), pooled.len());
 }
 
 /// `sgdor ARGS` must fail with exit 2 and a one-line error containing each of `needles`.

@@ -92,9 +92,10 @@ impl MergeArgs {
 pub struct ReportArgs {
     /// Sweep output folder.
     sweep: PathBuf,
-    /// 2 (baselines and ablations), 3 (jitter stress test) or 4 (ground-truth variants).
+    /// 2 (baselines and ablations), 3 (jitter stress test), 4 (ground-truth variants) or push (the
+    /// push benchmark's paired comparison of every pair of rankers, from the sweep's pairs.csv).
     #[arg(long, value_parser = one_of::<PaperTable>(PaperTable::NAMES.map(|n| {
-        let roman = match n { "2" => ["ii", "II"], "3" => ["iii", "III"], _ => ["iv", "IV"] };
+        let roman: &[&'static str] = match n { "2" => &["ii", "II"], "3" => &["iii", "III"], "4" => &["iv", "IV"], _ => &[] };
         PossibleValue::new(n).aliases(roman)
     })))]
     table: PaperTable,

@@ -4,11 +4,13 @@
 //!   trained models (`[train] enabled = true`), model `model:cell`, first label variant.
 //! * Table III (stress test): the same layout for a sweep trained with `train.jitter = 0.004`.
 //! * Table IV (ground-truth modality): one row per label variant of the evaluated model.
+//! * `push`: the paired comparison of the rankers on the push benchmark, from the sweep's pooled
+//!   `pairs.csv` (every pair, gain@1, gain@3 and success, per group of cells).
 //!
-//! Rows average over the sweep's seed replicates.
+//! Rows of Tables II–IV average over the sweep's seed replicates.
 
 use crate::error::UnknownName;
-use crate::metrics::paired::{Keyed, PairedOptions, compare_paired, pair_by_query};
+use crate::metrics::paired::{Keyed, PairRow, PairedOptions, compare_paired, pair_by_query};
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::EvalRow;
 use crate::sweep::rows::EvalQueryRow;
@@ -27,11 +29,13 @@ pub enum PaperTable {
     Iii,
     /// Table IV: z-buffer-trained model against the ray-cast variants.
     Iv,
+    /// The push benchmark's paired comparison of every pair of rankers.
+    Push,
 }
 
 impl PaperTable {
     /// Names of the tables (their numbers; the roman numerals parse too).
-    pub const NAMES: [&str; 3] = ["2", "3", "4"];
+    pub const NAMES: [&str; 4] = ["2", "3", "4", "push"];
 }
 
 impl std::str::FromStr for PaperTable {
@@ -41,6 +45,7 @@ impl std::str::FromStr for PaperTable {
             "2" | "ii" | "II" => Self::Ii,
             "3" | "iii" | "III" => Self::Iii,
             "4" | "iv" | "IV" => Self::Iv,
+            "push" => Self::Push,
             _ => return Err(UnknownName::new("table", s, &Self::NAMES)),
         })
     }
@@ -159,9 +164,74 @@ fn sweep_identity(sweep: &Path) -> (String, String) {
     (field("name"), field("description"))
 }
 
-/// Builds a table from a sweep folder's `eval.csv` (and, for the Δ columns, its cells'
-/// `eval_queries.csv`).
+/// Builds a table from a sweep folder: Tables II–IV from its `eval.csv` (and, for the Δ
+/// columns, its cells' `eval_queries.csv`), `push` from its `pairs.csv` (`ranker` unused).
 pub fn paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
+    match which {
+        PaperTable::Push => pairs_table(sweep),
+        PaperTable::Ii | PaperTable::Iii | PaperTable::Iv => eval_table(sweep, which, ranker),
+    }
+}
+
+/// The push benchmark's paired table: one row per (group of cells, pair of rankers, metric) of
+/// the sweep's `pairs.csv`, Δ = a − b with its 95 % scene-cluster bootstrap interval, the
+/// Wilcoxon signed-rank p, wins / ties / losses and the queries an 80 %-power test would need.
+pub fn pairs_table(sweep: &Path) -> Result<Table> {
+    let path = sweep.join("pairs.csv");
+    if !path.is_file() {
+        bail!("{}: cannot read (a sweep writes it once every cell has run the push benchmark)", path.display());
+    }
+    let file = read_rows::<PairRow>(&path, Columns::HeaderAnyPrefix)?;
+    let mut header = file.prefix.clone();
+    header.extend(
+        [
+            "a",
+            "b",
+            "metric",
+            "queries (scenes)",
+            "Δ a − b [95 % CI]",
+            "Wilcoxon p",
+            "W/T/L",
+            "n for 80 % power",
+            "separated",
+        ]
+        .map(String::from),
+    );
+    let f4 = |x: Option<f64>| x.map(|v| format!("{v:+.4}")).unwrap_or_else(|| "-".into());
+    let rows = file
+        .rows
+        .iter()
+        .map(|(lead, r)| {
+            let mut cells = lead.clone();
+            cells.extend([
+                r.ranker_a.clone(),
+                r.ranker_b.clone(),
+                r.metric.clone(),
+                format!("{} ({})", r.n, r.scenes),
+                match r.ci() {
+                    Some(ci) => format!("{} [{:+.4}, {:+.4}]", f4(r.mean_delta), ci.lo, ci.hi),
+                    None => f4(r.mean_delta),
+                },
+                r.wilcoxon_p.map(|p| format!("{p:.2e}")).unwrap_or_else(|| "-".into()),
+                format!("{}/{}/{}", r.wins, r.ties, r.losses),
+                r.n_for_80_power.map(|n| n.to_string()).unwrap_or_else(|| "-".into()),
+                if r.separates() { "yes".into() } else { "no".into() },
+            ]);
+            cells
+        })
+        .collect();
+    let (name, _) = sweep_identity(sweep);
+    let caption = format!(
+        "**Paired push comparison** from sweep `{name}` ({}): per group of cells with the same axis values (seed replicates \
+         pooled), every pair of rankers over their common queries; the interval resamples whole scenes \
+         (a scene of one cell), \"separated\" = the interval excludes 0 and Wilcoxon p < 0.05.",
+        path.display()
+    );
+    Ok(Table { header, rows, caption })
+}
+
+/// Tables II–IV from a sweep folder's `eval.csv`.
+fn eval_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
     let path = sweep.join("eval.csv");
     if !path.is_file() {
         bail!("{}: cannot read (run the sweep first)", path.display());
@@ -194,6 +264,7 @@ pub fn paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Tabl
         PaperTable::Iv => {
             &[(|r| r.occl_dir_f1, "Occl Dir F1"), (|r| r.ndcg3, "NDCG@3"), (|r| r.mae_high, "MAE(U_high)")]
         }
+        PaperTable::Push => bail!("internal: the push table is made from pairs.csv"),
     };
     // (row key) → per metric (sum, count)
     let mut acc: BTreeMap<String, Vec<(f64, usize)>> = BTreeMap::new();
@@ -269,6 +340,7 @@ pub fn paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Tabl
         PaperTable::Ii => "Table II",
         PaperTable::Iii => "Table III",
         PaperTable::Iv => "Table IV",
+        PaperTable::Push => bail!("internal: the push table is made from pairs.csv"),
     };
     let mut caption = format!(
         "**{table_name}** from sweep `{name}`, ranker `{ranker}`, {split} split: {scenes} scenes, {queries} ranking queries in the `{reference}` row; mean over {} seed replicate(s). {description}",

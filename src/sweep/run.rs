@@ -9,9 +9,10 @@ use crate::dataset::{GenerateOptions, GeneratorConfig, generate_dataset};
 use crate::error::{Setting, SettingError};
 use crate::metrics::Estimate;
 use crate::metrics::bootstrap_mean_ci95;
+use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows, separated_pairs};
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::{EvalOptions, EvalRow, evaluate_rankers};
-use crate::sim::trials::{QueryRecord, TrialRow, pairs_csv, queries_csv, run_push, trials_csv};
+use crate::sim::trials::{PAIR_METRICS, QueryRecord, TrialRow, pairs_csv, queries_csv, run_push, trials_csv};
 use crate::util::csv_rows::{Columns, RowWriter, read_csv, read_rows};
 use crate::util::lock::{FolderLock, LOCK_FILE};
 use crate::util::staged::StagedFiles;
@@ -20,7 +21,7 @@ use crate::util::{is_temp_name, remove_stale_temps, write_atomic};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 /// What a finished sweep plots, computed from its cells; the report stage draws it
@@ -442,7 +443,7 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
         let dst = cell_dir(out, c.index);
         if crate::util::staged::resolved(src) != crate::util::staged::resolved(&dst) {
             for f in CELL_FILES {
-                if !src.join(f).is_file() && f != "cell.json" && f.starts_with(['t', 'q']) {
+                if !src.join(f).is_file() && f != "cell.json" && f.starts_with(['t', 'q', 'p']) {
                     continue;
                 }
                 let bytes =
@@ -465,8 +466,8 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
     })
 }
 
-/// A finished cell's files; the push benchmark's two (`t…`, `q…`) exist only where it ran.
-const CELL_FILES: [&str; 5] = ["eval.csv", "eval_queries.csv", "trials.csv", "queries.csv", "cell.json"];
+/// A finished cell's files; the push benchmark's three (`t…`, `q…`, `p…`) exist only where it ran.
+const CELL_FILES: [&str; 6] = ["eval.csv", "eval_queries.csv", "trials.csv", "queries.csv", "pairs.csv", "cell.json"];
 
 /// Per-query values of one ranker pooled over a group of cells.
 #[derive(Default)]
@@ -478,7 +479,22 @@ struct Pool {
     gain: [Vec<f64>; 3],
     efficiency: Vec<f64>,
     success: Vec<f64>,
+    /// Push queries for the paired comparison.
+    paired: Vec<PairedQuery>,
 }
+
+/// One push query of one ranker in a sweep, for the pooled paired comparison.
+struct PairedQuery {
+    /// (cell, scene): the cluster the bootstrap resamples.
+    cluster: (usize, u32),
+    /// (fruit, direction) within the scene.
+    query: (u32, usize),
+    /// The values of [`PAIR_METRICS`]: gain@1, gain@3, success.
+    values: [f64; 3],
+}
+
+/// Pooled queries per (ranker, axis values).
+type PoolMap = BTreeMap<(String, Vec<String>), Pool>;
 
 /// Which pooled values a plot shows.
 type PoolValues = fn(&Pool) -> &Vec<f64>;
@@ -518,7 +534,7 @@ struct Gathered {
     /// (label, gain) of every push, per label (exclusive, mass, potential).
     scatter: [Vec<(f64, f64)>; 3],
     /// (ranker, axis values) → pooled queries.
-    pools: BTreeMap<(String, Vec<String>), Pool>,
+    pools: PoolMap,
 }
 
 /// Reads every cell's CSVs from `dirs` (one folder per cell, in cell order); a missing, renamed
@@ -589,6 +605,11 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
                 }
                 pool.efficiency.extend(q.efficiency);
                 pool.success.push(flag(q.success));
+                pool.paired.push(PairedQuery {
+                    cluster: (c.index, q.scene),
+                    query: (q.fruit, q.direction),
+                    values: [q.gain1, q.gain3, flag(q.success)],
+                });
                 g.queries.push((prefix.clone(), q));
             }
         }
@@ -716,6 +737,12 @@ fn write_finals(
         ]);
     }
     staged.stage(&out.join("summary.csv"), &summary.finish()?)?;
+    let mut table = table.render();
+    if pushed {
+        let (pairs, text) = pooled_pairs(&axes, &order, &pools)?;
+        staged.stage(&out.join("pairs.csv"), &pairs)?;
+        table += &text;
+    }
 
     // Plots: pooled over every cell per ranker, then along each axis.
     let mut plots = SweepPlots::default();
@@ -774,5 +801,62 @@ fn write_finals(
             groups,
         });
     }
-    Ok((table.render(), plots))
+    Ok((table, plots))
+}
+
+/// The sweep's `pairs.csv` (every pair of rankers over their common push queries, per group of
+/// cells with the same axis values — replicates pooled —, metrics [`PAIR_METRICS`]) after the
+/// group's axis values, and the lines saying which pairs it separates. A query is (cell, scene,
+/// fruit, direction); the bootstrap resamples whole (cell, scene) clusters, since the queries of
+/// one scene are not independent and replicate cells hold different scenes.
+fn pooled_pairs(axes: &[String], order: &[String], pools: &PoolMap) -> Result<(Vec<u8>, String)> {
+    let mut groups: Vec<&Vec<String>> = pools.keys().map(|k| &k.1).collect();
+    groups.sort();
+    groups.dedup();
+    let mut writer = RowWriter::<PairRow>::new(axes)?;
+    let mut text = String::new();
+    for values in groups {
+        let clusters: std::collections::BTreeSet<(usize, u32)> = pools
+            .iter()
+            .filter(|(k, _)| &k.1 == values)
+            .flat_map(|(_, p)| p.paired.iter().map(|q| q.cluster))
+            .collect();
+        let ids: HashMap<(usize, u32), u32> = clusters.iter().enumerate().map(|(i, c)| (*c, i as u32)).collect();
+        let rankers: Vec<RankerQueries<(usize, u32, usize), 3>> = order
+            .iter()
+            .filter_map(|r| pools.get(&(r.clone(), values.clone())).map(|p| (r, p)))
+            .filter(|(_, p)| !p.paired.is_empty())
+            .map(|(r, p)| RankerQueries {
+                ranker: r.clone(),
+                queries: p
+                    .paired
+                    .iter()
+                    .map(|q| QueryValues {
+                        scene: ids[&q.cluster],
+                        query: (q.cluster.0, q.query.0, q.query.1),
+                        values: q.values,
+                    })
+                    .collect(),
+            })
+            .collect();
+        let rows = pair_rows(&rankers, PAIR_METRICS, &PairedOptions::default())?;
+        for r in &rows {
+            writer.write(values, r)?;
+        }
+        let label = if axes.is_empty() {
+            "all cells".to_string()
+        } else {
+            axes.iter().zip(values).map(|(a, v)| format!("{a}={v}")).collect::<Vec<_>>().join(" ")
+        };
+        let separated = separated_pairs(&rows);
+        text += &format!(
+            "paired (pairs.csv), {label}: separates {} of {} (pair, metric) rows (95 % scene-bootstrap CI excluding 0 and Wilcoxon p < 0.05)\n",
+            separated.len(),
+            rows.len()
+        );
+        for l in separated {
+            text += &format!("  {l}\n");
+        }
+    }
+    Ok((writer.finish()?, text))
 }
