@@ -157,12 +157,31 @@ pub fn voxel_point(key: [i32; 3], mean: Vec3, s: f32) -> Vec3 {
     if voxel_key(mean, s) != key { lo + Vec3::splat(0.5 * s) } else { mean }
 }
 
+thread_local! {
+    /// Per worker thread: the face-area CDF, the samples `(point, petiole flag)` and their
+    /// `(packed voxel key, sample index)` pairs of the organ being sampled, kept between organs
+    /// so that each organ does not allocate (and page in) its own.
+    static SAMPLER_BUFFERS: std::cell::RefCell<SamplerBuffers> = std::cell::RefCell::default();
+}
+
+#[derive(Default)]
+struct SamplerBuffers {
+    cdf: Vec<f64>,
+    points: Vec<(Vec3, bool)>,
+    keyed: Vec<(u64, u32)>,
+}
+
 /// Samples one organ and reduces it to one point per voxel (the mean of its samples, which lies
 /// inside the voxel). Returns `(point, shoot)` pairs in voxel-key order.
 pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, bool)> {
+    SAMPLER_BUFFERS.with(|b| sample_organ_with(organ, cfg, seed, &mut b.borrow_mut()))
+}
+
+fn sample_organ_with(organ: &Organ, cfg: &CloudConfig, seed: u64, buf: &mut SamplerBuffers) -> Vec<(Vec3, bool)> {
     let mesh = &organ.mesh;
     let s = cfg.voxel_size as f32;
-    let mut cdf = Vec::with_capacity(mesh.faces.len());
+    let SamplerBuffers { cdf, points, keyed } = buf;
+    cdf.clear();
     let mut total = 0.0f64;
     for f in 0..mesh.faces.len() {
         total += mesh.face_area(f) as f64;
@@ -173,9 +192,15 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
     }
     let n = ((total / (s as f64 * s as f64)) * cfg.samples_per_voxel_area).ceil() as usize;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let faces = FaceSearch::new(&cdf, total);
-    let mut samples: Vec<([i32; 3], Vec3, bool)> = Vec::with_capacity(n);
-    for _ in 0..n {
+    let faces = FaceSearch::new(cdf, total);
+    let leaf = organ.class == OrganClass::Leaf;
+    const HALF: i64 = 1 << 20;
+    let mut fits = n < u32::MAX as usize;
+    points.clear();
+    points.reserve(n);
+    keyed.clear();
+    keyed.reserve(n);
+    for i in 0..n {
         let r = rng.random_range(0.0..total);
         let f = faces.find(r).min(mesh.faces.len() - 1);
         let [a, b, c] = mesh.triangle(f);
@@ -185,42 +210,65 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
             v = 1.0 - v;
         }
         let p = a + (b - a) * u + (c - a) * v;
-        let shoot = organ.class == OrganClass::Leaf && mesh.parts[f] == PART_PETIOLE;
-        samples.push((voxel_key(p, s), p, shoot));
+        let k = voxel_key(p, s);
+        fits &= k.iter().all(|&k| (-HALF..HALF).contains(&(k as i64)));
+        points.push((p, leaf && mesh.parts[f] == PART_PETIOLE));
+        keyed.push((pack_key(k), i as u32));
     }
     // Sorted by voxel key. When every key component fits 21 bits (any scene within ±4 km at
     // 4 mm) the keys are packed into one integer, order-preserving, and 16-byte (key, index)
     // pairs are sorted instead of the 28-byte samples: the sort sees the same comparisons on
     // a sequence of the same length, so it makes the same permutation (tested below), and the
     // cloud keeps its bytes.
-    const HALF: i64 = 1 << 20;
-    let fits = samples.iter().all(|x| x.0.iter().all(|&k| (-HALF..HALF).contains(&(k as i64))));
-    let order: Vec<u32> = if fits && samples.len() < u32::MAX as usize {
-        let mut keyed: Vec<(u64, u32)> = samples.iter().enumerate().map(|(i, x)| (pack_key(x.0), i as u32)).collect();
-        keyed.sort_unstable_by_key(|x| x.0);
-        keyed.into_iter().map(|x| x.1).collect()
-    } else {
-        samples.sort_unstable_by_key(|x| x.0);
-        (0..samples.len() as u32).collect()
-    };
     let mut out = Vec::new();
+    if !fits {
+        let mut direct: Vec<([i32; 3], Vec3, bool)> = points.iter().map(|x| (voxel_key(x.0, s), x.0, x.1)).collect();
+        direct.sort_unstable_by_key(|x| x.0);
+        reduce_sorted(direct.len(), |i| (direct[i].0, direct[i].1, direct[i].2), s, &mut out);
+        return out;
+    }
+    keyed.sort_unstable_by_key(|x| x.0);
+    reduce_sorted(
+        keyed.len(),
+        |i| {
+            let (key, at) = keyed[i];
+            let (p, shoot) = points[at as usize];
+            (key, p, shoot)
+        },
+        s,
+        &mut out,
+    );
+    out
+}
+
+/// Reduces `n` samples sorted by voxel key (`sample(i)`: the i-th one's key, point and petiole
+/// flag) to one point per voxel (the mean of its samples, summed in their sorted order) and its
+/// petiole flag (a strict majority of its samples), appended to `out`.
+fn reduce_sorted<K: PartialEq + Copy>(
+    n: usize,
+    sample: impl Fn(usize) -> (K, Vec3, bool),
+    s: f32,
+    out: &mut Vec<(Vec3, bool)>,
+) {
     let mut i = 0;
-    while i < order.len() {
-        let key = samples[order[i] as usize].0;
+    while i < n {
+        let (key, first, _) = sample(i);
         let mut sum = Vec3::ZERO;
         let mut shoots = 0usize;
         let mut j = i;
-        while j < order.len() && samples[order[j] as usize].0 == key {
-            let x = &samples[order[j] as usize];
-            sum += x.1;
-            shoots += x.2 as usize;
+        while j < n {
+            let (k, p, shoot) = sample(j);
+            if k != key {
+                break;
+            }
+            sum += p;
+            shoots += shoot as usize;
             j += 1;
         }
         let count = j - i;
-        out.push((voxel_point(key, sum / count as f32, s), shoots * 2 > count));
+        out.push((voxel_point(voxel_key(first, s), sum / count as f32, s), shoots * 2 > count));
         i = j;
     }
-    out
 }
 
 /// Samples every organ of a scene in parallel. Each organ draws from its own seeded stream,
@@ -228,7 +276,13 @@ pub fn sample_organ(organ: &Organ, cfg: &CloudConfig, seed: u64) -> Vec<(Vec3, b
 pub fn sample_scene(scene: &Scene, cfg: &CloudConfig) -> PointCloud {
     let per_organ: Vec<Vec<(Vec3, bool)>> =
         scene.organs.par_iter().map(|o| sample_organ(o, cfg, derive_seed(scene.seed ^ 0xC10D, o.id as u64))).collect();
-    let mut cloud = PointCloud::default();
+    let total: usize = per_organ.iter().map(Vec::len).sum();
+    let mut cloud = PointCloud {
+        points: Vec::with_capacity(total),
+        instance: Vec::with_capacity(total),
+        class: Vec::with_capacity(total),
+        shoot: Vec::with_capacity(total),
+    };
     for (organ, pts) in scene.organs.iter().zip(per_organ) {
         for (p, shoot) in pts {
             cloud.points.push(p.to_array());

@@ -310,6 +310,12 @@ pub(crate) struct PixelHit {
     pub organ: u32,
 }
 
+/// Sorts one pixel's hits nearest-first, ties by organ id (a total order: the result does not
+/// depend on the order they came in).
+pub(crate) fn sort_hits(hits: &mut [PixelHit]) {
+    hits.sort_unstable_by(|a, b| a.dist.total_cmp(&b.dist).then(a.organ.cmp(&b.organ)));
+}
+
 /// Pixel counts of one fruit-direction.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct DirectionTally {
@@ -332,15 +338,20 @@ impl DirectionTally {
     }
 
     /// Counts one silhouette pixel whose occluders are `hits`, each organ at most once
-    /// (callers guarantee it). Sorted here nearest-first, ties by organ id, so the result does
-    /// not depend on the order hits were found in.
+    /// (callers guarantee it). The counts are those of the hits nearest-first, ties by organ id
+    /// ([`sort_hits`]), so they do not depend on the order hits were found in. Only the mass
+    /// layers depend on the order at all, and only when more than [`MASS_LAYERS`] leaves are
+    /// hit, so the hits are sorted (in place) only then: a caller that needs them in order sorts
+    /// them itself.
     pub fn add_pixel(&mut self, hits: &mut [PixelHit], classes: &[OrganClass], candidate_of: &[u32]) {
         self.silhouette += 1;
         if hits.is_empty() {
             return;
         }
         self.union_all += 1;
-        hits.sort_unstable_by(|a, b| a.dist.total_cmp(&b.dist).then(a.organ.cmp(&b.organ)));
+        if hits.iter().filter(|h| classes[h.organ as usize] == OrganClass::Leaf).count() > MASS_LAYERS {
+            sort_hits(hits);
+        }
         let mut leaves = 0usize;
         let mut only = u32::MAX;
         for h in hits.iter() {

@@ -25,7 +25,7 @@
 
 use super::frame::K;
 use super::labels::{
-    DirectionTally, FruitSetup, LabelParams, LabelSetup, LabelVariant, PixelHit, SceneLabels, fruit_labels,
+    DirectionTally, FruitSetup, LabelParams, LabelSetup, LabelVariant, PixelHit, SceneLabels, fruit_labels, sort_hits,
 };
 use super::view::view_basis;
 use crate::cloud::PointCloud;
@@ -42,6 +42,20 @@ pub const SPLAT_RADIUS: f32 = 0.866_025_4;
 pub const DEPTH_TOLERANCE: f32 = 1e-4;
 /// Edge of the culling cells, in voxels.
 const CELL_BITS: i32 = 3;
+
+/// A voxel key as one integer ordered as `(cell, key)` is (cell = key >> [`CELL_BITS`] per
+/// component): the cells' components in 18 bits each, then the key's low bits within the cell
+/// (which order keys of one cell as the keys do); `None` for a component outside ±2²⁰.
+fn pack_cell_key(k: [i32; 3]) -> Option<u64> {
+    const _: () = assert!(CELL_BITS == 3, "the packing below lays out 3 low bits per component");
+    const HALF: i32 = 1 << 20;
+    if !k.iter().all(|&c| (-HALF..HALF).contains(&c)) {
+        return None;
+    }
+    let cell = |c: i32| ((c >> CELL_BITS) + (HALF >> CELL_BITS)) as u64;
+    let low = |c: i32| (c & ((1 << CELL_BITS) - 1)) as u64;
+    Some((cell(k[0]) << 45) | (cell(k[1]) << 27) | (cell(k[2]) << 9) | (low(k[0]) << 6) | (low(k[1]) << 3) | low(k[2]))
+}
 
 /// Where each voxel's splat disc is centred.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -107,9 +121,21 @@ impl VoxelScene {
         let mut chunks = Vec::new();
         let mut organ_voxels = Vec::with_capacity(n);
         let cell = |k: &[i32; 3]| [k[0] >> CELL_BITS, k[1] >> CELL_BITS, k[2] >> CELL_BITS];
+        let mut order: Vec<(u64, u32)> = Vec::new();
         for (organ, mut ks) in keys.into_iter().enumerate() {
-            // Stable sort: duplicates of a voxel (not made by `sample_scene`) merge in cloud order.
-            ks.sort_by_key(|(k, _)| (cell(k), *k));
+            // Stable sort by (cell, voxel): duplicates of a voxel (not made by `sample_scene`)
+            // merge in cloud order. Where every key packs ([`pack_cell_key`]), the (packed key,
+            // cloud index) pairs are sorted instead, a total order that gives the stable sort's
+            // permutation, with cheaper comparisons.
+            order.clear();
+            let packed = ks.iter().enumerate().map(|(i, (k, _))| pack_cell_key(*k).map(|p| (p, i as u32)));
+            if let Some(pairs) = packed.collect::<Option<Vec<_>>>() {
+                order = pairs;
+                order.sort_unstable();
+                ks = order.iter().map(|&(_, i)| ks[i as usize]).collect();
+            } else {
+                ks.sort_by_key(|(k, _)| (cell(k), *k));
+            }
             let start = centres.len() as u32;
             let mut i = 0;
             while i < ks.len() {
@@ -357,10 +383,11 @@ fn label_direction(
             continue;
         }
         let hits = &mut sc.sorted[sc.offsets[i] as usize..sc.offsets[i + 1] as usize];
-        tally.add_pixel(hits, &setup.classes, &fruit.candidate_of);
         if let Some(px) = pixels.as_mut() {
+            sort_hits(hits);
             px[i] = Some(hits.iter().map(|h| h.organ).collect());
         }
+        tally.add_pixel(hits, &setup.classes, &fruit.candidate_of);
     }
     if let (Some(view), Some(pixels)) = (view, pixels) {
         *view = DirectionView { d: d.to_array(), origin_px: [a_lo, b_lo], width: w, height: h, pixels };
@@ -435,4 +462,32 @@ pub fn zbuffer_view_along(
     let mut view = DirectionView { d: [0.0; 3], origin_px: [0, 0], width: 0, height: 0, pixels: Vec::new() };
     label_direction(vs, &setup, f, d, &mut Scratch::default(), Some(&mut view));
     Ok(view)
+}
+
+#[cfg(test)]
+mod pack_tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The packed keys order as `(cell, key)` does, so sorting (packed key, index) pairs gives
+    /// the stable sort's permutation.
+    #[test]
+    fn packed_cell_keys_order_as_cell_then_key() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let cell = |k: &[i32; 3]| [k[0] >> CELL_BITS, k[1] >> CELL_BITS, k[2] >> CELL_BITS];
+        let edge = (1 << 20) - 1;
+        let mut keys: Vec<[i32; 3]> = (0..5000)
+            .map(|_| [rng.random_range(-40..40), rng.random_range(-40..40), rng.random_range(-40..40)])
+            .collect();
+        keys.extend([[-edge - 1, edge, 0], [edge, -edge - 1, -1], [0, 0, 0], [-1, -1, -1], [7, 8, -8]]);
+        keys.extend(keys.clone()); // duplicates
+        let mut stable: Vec<(usize, [i32; 3])> = keys.iter().copied().enumerate().collect();
+        stable.sort_by_key(|(_, k)| (cell(k), *k));
+        let mut packed: Vec<(u64, u32)> =
+            keys.iter().enumerate().map(|(i, k)| (pack_cell_key(*k).unwrap(), i as u32)).collect();
+        packed.sort_unstable();
+        assert!(packed.iter().map(|x| x.1 as usize).eq(stable.iter().map(|x| x.0)));
+        assert_eq!(pack_cell_key([1 << 20, 0, 0]), None);
+        assert_eq!(pack_cell_key([0, -(1 << 20) - 1, 0]), None);
+    }
 }

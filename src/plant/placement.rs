@@ -10,15 +10,46 @@ use super::mesh::OrganMesh;
 use super::organ::OrganClass;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
+use parry3d::math::Vec3;
 use parry3d::partitioning::Bvh;
 use parry3d::shape::{ConvexPolyhedron, Shape, TriMesh};
+use std::cell::OnceCell;
 
 /// An organ's collision proxy.
 pub enum Proxy {
     /// Surface mesh (stems, leaves, peduncles).
-    Mesh(TriMesh),
+    Mesh(LazyTriMesh),
     /// Solid convex hull (fruits).
     Hull(ConvexPolyhedron),
+}
+
+/// A surface mesh whose parry [`TriMesh`] (and the triangle BVH parry builds with it, the most
+/// expensive part of placement) is built on its first narrow-phase test: most organs (leaves of
+/// one plant, which may touch) never have one. Built or not, it is the same mesh.
+pub struct LazyTriMesh {
+    vertices: Vec<Vec3>,
+    faces: Vec<[u32; 3]>,
+    mesh: OnceCell<TriMesh>,
+}
+
+impl LazyTriMesh {
+    /// The mesh of `mesh`, or `None` where parry's [`TriMesh::new`] would refuse it (no faces:
+    /// the only refusal without topology flags).
+    fn new(mesh: &OrganMesh) -> Option<Self> {
+        if mesh.faces.is_empty() {
+            return None;
+        }
+        Some(Self { vertices: mesh.vertices.clone(), faces: mesh.faces.clone(), mesh: OnceCell::new() })
+    }
+
+    /// The parry mesh, built on first use.
+    fn get(&self) -> Option<&TriMesh> {
+        if self.mesh.get().is_none() {
+            let m = TriMesh::new(self.vertices.clone(), self.faces.clone()).ok()?;
+            let _ = self.mesh.set(m);
+        }
+        self.mesh.get()
+    }
 }
 
 impl Proxy {
@@ -26,14 +57,15 @@ impl Proxy {
     pub fn new(class: OrganClass, mesh: &OrganMesh) -> Option<Self> {
         match class {
             OrganClass::Fruit => ConvexPolyhedron::from_convex_hull(&mesh.vertices).map(Proxy::Hull),
-            _ => mesh.to_trimesh().map(Proxy::Mesh),
+            _ => LazyTriMesh::new(mesh).map(Proxy::Mesh),
         }
     }
 
-    fn shape(&self) -> &dyn Shape {
+    /// The shape to test; `None` only for a mesh parry refuses, which [`Proxy::new`] rules out.
+    fn shape(&self) -> Option<&dyn Shape> {
         match self {
-            Proxy::Mesh(m) => m,
-            Proxy::Hull(h) => h,
+            Proxy::Mesh(m) => m.get().map(|m| m as &dyn Shape),
+            Proxy::Hull(h) => Some(h),
         }
     }
 }
@@ -116,7 +148,7 @@ impl Placement {
             if !must_separate(a, b) {
                 continue;
             }
-            if shapes_intersect(proxy.shape(), p.proxy.shape()) {
+            if shapes_intersect(proxy, &p.proxy) {
                 return true;
             }
         }
@@ -146,14 +178,17 @@ pub fn organs_intersect(a_class: OrganClass, a: &OrganMesh, b_class: OrganClass,
     let (Some(pa), Some(pb)) = (Proxy::new(a_class, a), Proxy::new(b_class, b)) else {
         return true;
     };
-    shapes_intersect(pa.shape(), pb.shape())
+    shapes_intersect(&pa, &pb)
 }
 
 /// parry's intersection test, asked both ways round: between two triangle meshes it is not
 /// symmetric (two crossing leaf blades of a dense greenhouse scene tested intersecting one way
 /// and free the other), so a pair counts as intersecting when either order says so. An
 /// unsupported pair counts as intersecting: the check must stay conservative.
-fn shapes_intersect(a: &dyn Shape, b: &dyn Shape) -> bool {
+fn shapes_intersect(a: &Proxy, b: &Proxy) -> bool {
+    let (Some(a), Some(b)) = (a.shape(), b.shape()) else {
+        return true;
+    };
     let test = |x: &dyn Shape, y: &dyn Shape| {
         parry3d::query::intersection_test(&Pose::IDENTITY, x, &Pose::IDENTITY, y)
             .map(|h| h.intersecting)
