@@ -29,7 +29,7 @@ pub enum Proxy {
 pub struct LazyTriMesh {
     vertices: Vec<Vec3>,
     faces: Vec<[u32; 3]>,
-    mesh: OnceCell<TriMesh>,
+    mesh: OnceCell<Box<TriMesh>>,
 }
 
 impl LazyTriMesh {
@@ -46,9 +46,9 @@ impl LazyTriMesh {
     fn get(&self) -> Option<&TriMesh> {
         if self.mesh.get().is_none() {
             let m = TriMesh::new(self.vertices.clone(), self.faces.clone()).ok()?;
-            let _ = self.mesh.set(m);
+            let _ = self.mesh.set(Box::new(m));
         }
-        self.mesh.get()
+        self.mesh.get().map(|m| &**m)
     }
 }
 
