@@ -5,8 +5,10 @@ use parry3d::math::Vec3;
 use sgdor::cloud::{CloudConfig, sample_scene};
 use sgdor::occlusion::{LabelParams, label_zbuffer};
 use sgdor::sim::measure::Renderer;
-use sgdor::sim::push::{PushParams, StopReason, execute, execute_primitive, plan_push, retract};
-use sgdor::sim::trials::{PushOptions, run_push, trials_csv};
+use sgdor::sim::push::{
+    PushParams, PushPlan, StopReason, clip_leaf, execute, execute_primitive, plan_push, push_on, retract,
+};
+use sgdor::sim::trials::{PushOptions, queries_csv, run_push, trials_csv};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene};
 use std::process::Command;
 
@@ -89,12 +91,19 @@ fn pushes_are_reproducible_finite_and_oracle_beats_random() {
     let (oracle, random) = (&a.summary[0], &a.summary[1]);
     let (go, gr) = (oracle.gain[0].unwrap().mean, random.gain[0].unwrap().mean);
     assert!(go > gr, "oracle-exclusive gain@1 {go} not above random {gr}");
-    // gain@k never falls with k, and the sim-oracle bounds every ranker.
+    // Cumulative pushes: the top three leaves of oracle-exclusive, pushed in order and clipped,
+    // reveal more than its top leaf alone.
+    let (g1, g3) = (oracle.gain[0].unwrap().mean, oracle.gain[2].unwrap().mean);
+    eprintln!("oracle-exclusive: gain@1 {g1:.4}, cumulative gain@3 {g3:.4}, best@3 {:?}", oracle.best[2]);
+    assert!(g3 > g1, "oracle-exclusive cumulative gain@3 {g3} not above its gain@1 {g1}");
+    // best@k never falls with k, gain@1 is best@1, and the sim-oracle bounds every ranker's
+    // gain@1 (its first greedy pick is the best single push).
     let sim = a.summary.last().unwrap();
     for s in &a.summary {
-        let g: Vec<f64> = s.gain.iter().map(|m| m.unwrap().mean).collect();
-        assert!(g[0] <= g[1] + 1e-12 && g[1] <= g[2] + 1e-12, "{g:?}");
-        assert!(g[0] <= sim.gain[0].unwrap().mean + 1e-12);
+        let b: Vec<f64> = s.best.iter().map(|m| m.unwrap()).collect();
+        assert!(b[0] <= b[1] + 1e-12 && b[1] <= b[2] + 1e-12, "{b:?}");
+        assert!((s.gain[0].unwrap().mean - b[0]).abs() < 1e-12, "gain@1 {:?} vs best@1 {}", s.gain[0], b[0]);
+        assert!(s.gain[0].unwrap().mean <= sim.gain[0].unwrap().mean + 1e-12);
     }
     assert!(sim.efficiency.unwrap().mean > 0.999);
     // Same bytes with the binary, on one thread.
@@ -120,9 +129,9 @@ fn pushes_are_reproducible_finite_and_oracle_beats_random() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("gain@1"));
     let bytes = std::fs::read(out.join("trials.csv")).unwrap();
     assert_eq!(bytes, trials_csv(&a.trials).unwrap(), "trials.csv differs between runs / thread counts");
-    for f in ["queries.csv", "summary.csv"] {
-        assert!(out.join(f).is_file());
-    }
+    let bytes = std::fs::read(out.join("queries.csv")).unwrap();
+    assert_eq!(bytes, queries_csv(&a.queries).unwrap(), "queries.csv (cumulative pushes) differs between runs");
+    assert!(out.join("summary.csv").is_file());
 }
 
 /// The single-leaf scene pushed with the hold primitive, `params` changed by `set`, with the
@@ -165,6 +174,58 @@ fn push_and_hold_clears_a_single_leaf_and_holds_it_for_any_max_push() {
         assert!(run.travel < max_push, "travel {} reached the limit {max_push}", run.travel);
         assert!(gain >= 0.9 * excl, "max push {max_push}: gain {gain:.3} < 0.9 × exclusive {excl:.3}");
     }
+}
+
+#[test]
+fn a_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = dataset(t.path(), 2, 17);
+    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
+    let robot = Robot::finger().unwrap();
+    let params = PushParams::default();
+    let mut checked = 0;
+    for index in 0..2 {
+        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
+        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
+        let labels =
+            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
+        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
+        let r = Renderer::new(&sim, &robot, &cloud);
+        // The first query of the scene with two leaves to push.
+        let found =
+            labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(|(f, k)| {
+                let d = f.frame.direction(k);
+                let before = r.render(&sim, &sim.world, f.fruit, d, None).ok()?;
+                let plans: Vec<(u32, PushPlan)> = f
+                    .candidates
+                    .iter()
+                    .filter_map(|c| plan_push(&r, &before, f.fruit, d, c.leaf, &robot, &params).map(|p| (c.leaf, p)))
+                    .take(2)
+                    .collect();
+                (f.union[k] >= 0.3 && plans.len() == 2).then_some((f.fruit, plans))
+            });
+        let Some((fruit, plans)) = found else { continue };
+        let [(a, pa), (b, pb)] = [plans[0], plans[1]];
+        let world = sim.trial_world(&[(a, &pa), (b, &pb)]);
+        let first = push_on(&sim, &r, &robot, world, &pa, &params, a, fruit);
+        assert!(first.failure.is_none(), "{:?}", first.failure);
+        let mut world = first.world;
+        clip_leaf(&sim, &mut world, a);
+        let held = sim.posed_vertices(&world, a);
+        let second = push_on(&sim, &r, &robot, world, &pb, &params, b, fruit);
+        assert!(second.failure.is_none(), "{:?}", second.failure);
+        assert!(second.touched, "the finger never touched the second leaf");
+        assert!(sim.organ_moved(&second.world, &sim.world, b), "the second leaf did not move");
+        let drift = held
+            .iter()
+            .zip(sim.posed_vertices(&second.world, a))
+            .map(|(p, q)| (*p - q).length())
+            .fold(0.0f32, f32::max);
+        eprintln!("scene {index}: clipped leaf {a} moved {:.4} mm while leaf {b} was pushed", drift * 1000.0);
+        assert!(drift < 1e-3, "clipped leaf {a} moved {drift} m from its held pose");
+        checked += 1;
+    }
+    assert!(checked > 0, "no query with two leaves to push in the test scenes");
 }
 
 #[test]

@@ -151,12 +151,13 @@ impl PushArgs {
         write_outputs(&self.trial.out, &out)?;
         print!("{}", summary_table(&out));
         eprintln!(
-            "{} pushes with {} in {:.1} s ({:.1} trials/s; settling {:.1} s); wrote {}",
+            "{} pushes with {} in {:.1} s ({:.1} trials/s; settling {:.1} s; cumulative top-3 pushes {:.1} s); wrote {}",
             out.trials.len(),
             opts.model.label(),
             out.trial_seconds,
             out.trials.len() as f64 / out.trial_seconds.max(1e-9),
             out.setup_seconds,
+            out.cumulative_seconds,
             self.trial.out.display()
         );
         Ok(())

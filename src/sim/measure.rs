@@ -44,6 +44,16 @@ pub struct Renderer {
     pub robot_mesh: OrganMesh,
 }
 
+/// How much of a fruit's settled silhouette one posed leaf covers, and where.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeafCover {
+    /// Covered share of the silhouette.
+    pub share: f64,
+    /// Centroid of the covered pixels in view-plane coordinates (u, v), metres; `None` when the
+    /// leaf covers nothing.
+    pub centroid: Option<(f32, f32)>,
+}
+
 /// One rendered fruit view and its counts.
 #[derive(Clone, Debug)]
 pub struct Render {
@@ -250,6 +260,19 @@ impl Renderer {
     /// `vertices`, covers when it is the only occluder: the labels' z-buffer renderer on that one
     /// leaf, the push-and-hold primitive's stop check ([`super::push::execute_hold`]).
     pub fn leaf_cover(&self, sim: &SimScene, leaf: u32, vertices: &[Vec3], fruit: u32, d: Vec3) -> Result<f64> {
+        Ok(self.leaf_cover_view(sim, leaf, vertices, fruit, d)?.share)
+    }
+
+    /// [`Self::leaf_cover`] with where the leaf still covers the fruit: the centroid of the
+    /// silhouette pixels it covers, in the view-plane coordinates of d_k (`view_basis`), metres.
+    pub fn leaf_cover_view(
+        &self,
+        sim: &SimScene,
+        leaf: u32,
+        vertices: &[Vec3],
+        fruit: u32,
+        d: Vec3,
+    ) -> Result<LeafCover> {
         let (Some(f), Some(l)) = (sim.scene.organs.get(fruit as usize), sim.scene.organs.get(leaf as usize)) else {
             anyhow::bail!("no organ {fruit} or {leaf} in the scene");
         };
@@ -269,12 +292,18 @@ impl Renderer {
         let vs = VoxelScene::new(&self.scene, &cloud, self.params.voxel_size)?;
         let view = zbuffer_view_along(&self.scene, &vs, &self.params, fruit, d)?;
         let (mut silhouette, mut covered) = (0u32, 0u32);
-        for p in view.pixels.iter().flatten() {
+        let (mut cu, mut cv) = (0.0f64, 0.0f64);
+        let (w, s) = (view.width.max(1), self.params.voxel_size as f64);
+        for (i, p) in view.pixels.iter().enumerate() {
+            let Some(p) = p else { continue };
             silhouette += 1;
             if p.contains(&leaf) {
                 covered += 1;
+                cu += ((i % w) as i32 + view.origin_px[0]) as f64 + 0.5;
+                cv += ((i / w) as i32 + view.origin_px[1]) as f64 + 0.5;
             }
         }
-        Ok(frac(covered, silhouette))
+        let centroid = (covered > 0).then(|| ((cu / covered as f64 * s) as f32, (cv / covered as f64 * s) as f32));
+        Ok(LeafCover { share: frac(covered, silhouette), centroid })
     }
 }

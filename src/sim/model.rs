@@ -289,8 +289,12 @@ pub struct TrialRun {
     /// The pushed leaf's largest joint rotation from its settled pose at the end of the hold,
     /// degrees; `None` where the engine does not track it (soft leaves, MuJoCo).
     pub final_joint_deg: Option<f32>,
-    /// Largest robot contact force of a step (impulse over the step), newtons.
+    /// Largest contact force of a step (impulse over the step) of the robot on the pushed leaf
+    /// (hold primitive) or on anything (sweep), newtons.
     pub peak_force: f32,
+    /// Hold primitive: largest contact force of a step of the robot on any other organ (a fruit,
+    /// a peduncle, another leaf: it does not stop the push), newtons; 0 for the sweep.
+    pub peak_force_other: f32,
 }
 
 #[cfg(test)]

@@ -19,8 +19,10 @@
 //!    finger at another angle (gantry), to P's depth.
 //!
 //! **Motion**: start `standoff` in front (along +d_k) of the edge start, approach along −d_k
-//! at `approach_speed`, sweep along s to `push_distance` beyond P at `speed`, hold for `hold`
-//! seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
+//! at `approach_speed`; then the sweep primitive moves along s to `push_distance` beyond P at
+//! `speed` ([`sweep_on`]), the hold primitive on an arc about the leaf's socket re-aimed at the
+//! part of the leaf that still covers the fruit until it clears ([`hold_on`]); both hold for
+//! `hold` seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
 use super::measure::{Render, Renderer};
@@ -235,8 +237,12 @@ pub struct PushRun {
     pub stop: StopReason,
     /// Travel of the finger along the sweep direction from the start beside the leaf, metres.
     pub travel: f32,
-    /// Largest robot contact force of a step (impulse over the step), newtons.
+    /// Largest contact force of a step (impulse over the step) of the robot on the pushed leaf
+    /// (hold) or on anything (sweep), newtons.
     pub peak_force: f32,
+    /// Hold: largest contact force of a step of the robot on organs other than the pushed leaf
+    /// (they do not stop the push), newtons; 0 for the sweep.
+    pub peak_force_other: f32,
     /// The pushed leaf's largest joint rotation from its settled pose at the end, degrees.
     pub final_joint_deg: f32,
 }
@@ -263,6 +269,7 @@ impl PushRun {
             travel: self.travel,
             final_joint_deg: Some(self.final_joint_deg),
             peak_force: self.peak_force,
+            peak_force_other: self.peak_force_other,
         }
     }
 }
@@ -530,10 +537,23 @@ fn drive(
     (None, max_impulse, max_joint, touched, steps)
 }
 
-/// Executes a plan on a clone of the settled world with the v1 sweep (whatever
-/// `params.primitive` says; [`execute_primitive`] dispatches on it).
+/// Executes a plan on the trial world of this one push with the v1 sweep (whatever
+/// `params.primitive` says; [`execute_primitive`] dispatches on it); see [`sweep_on`].
 pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushParams, leaf: u32) -> PushRun {
-    let mut world = sim.trial_world(&[(leaf, plan)]);
+    sweep_on(sim, robot, sim.trial_world(&[(leaf, plan)]), plan, params, leaf)
+}
+
+/// The v1 sweep on `world` (the trial world, or the state a cumulative run left): the finger
+/// starts `standoff` in front of the edge start, approaches along −d_k, sweeps to the plan's end
+/// and holds.
+pub fn sweep_on(
+    sim: &SimScene,
+    robot: &Robot,
+    mut world: World,
+    plan: &PushPlan,
+    params: &PushParams,
+    leaf: u32,
+) -> PushRun {
     let rot = plan.rotation;
     if let Some(reason) = unreachable(robot, plan) {
         return failed(world, robot, plan, reason);
@@ -559,6 +579,7 @@ pub fn execute(sim: &SimScene, robot: &Robot, plan: &PushPlan, params: &PushPara
         stop: StopReason::SweepEnd,
         travel: (plan.waypoints[2] - plan.waypoints[1]).length(),
         peak_force: max_impulse / DT,
+        peak_force_other: 0.0,
         final_joint_deg,
     }
 }
@@ -585,6 +606,7 @@ fn failed(world: World, robot: &Robot, plan: &PushPlan, reason: String) -> PushR
         stop: StopReason::SweepEnd,
         travel: 0.0,
         peak_force: 0.0,
+        peak_force_other: 0.0,
         final_joint_deg: 0.0,
     }
 }
@@ -606,13 +628,41 @@ pub fn execute_primitive(
     }
 }
 
-/// Push and hold until clear ([`Primitive::Hold`]) on a clone of the settled world: the approach
-/// of the sweep, then the finger moves from the start beside the leaf edge along the plan's
-/// sweep direction at `speed` (no re-aiming: the direction is the plan's, the one the leaf swings
-/// in about its socket); every 1/[`CONTROL_HZ`] s it renders the pushed leaf alone, posed, against
-/// the fruit's settled silhouette ([`Renderer::leaf_cover`]) and stops once the leaf covers at
-/// most [`CLEAR_SHARE`] of it, once the travel reaches `max_push`, or once a step's robot contact
-/// force exceeds `max_force`; it then holds still for `hold` seconds.
+/// Runs `plan` with `params.primitive` on `world` ([`sweep_on`] or [`hold_on`]): one push of a
+/// cumulative run, from the state the earlier pushes left.
+#[allow(clippy::too_many_arguments)]
+pub fn push_on(
+    sim: &SimScene,
+    renderer: &Renderer,
+    robot: &Robot,
+    world: World,
+    plan: &PushPlan,
+    params: &PushParams,
+    leaf: u32,
+    fruit: u32,
+) -> PushRun {
+    match params.primitive {
+        Primitive::Sweep => sweep_on(sim, robot, world, plan, params, leaf),
+        Primitive::Hold => hold_on(sim, renderer, robot, world, plan, params, leaf, fruit),
+    }
+}
+
+/// The idealised clip of a cumulative run: every body of `leaf` becomes fixed where it is, at
+/// rest (standing for a second effector that holds the leaf where its push left it while the
+/// finger goes on to the next leaf; docs/design.md#cumulative-pushes). A fixed body is moved
+/// by nothing: the leaf stays exactly at its held pose, and other leaves rest on it as on a stem.
+pub fn clip_leaf(sim: &SimScene, world: &mut World, leaf: u32) {
+    for &p in &sim.organ_parts[leaf as usize] {
+        if let Some(b) = world.bodies.get_mut(sim.parts[p].body) {
+            b.set_linvel(Vec3::ZERO, false);
+            b.set_angvel(Vec3::ZERO, false);
+            b.set_body_type(RigidBodyType::Fixed, true);
+        }
+    }
+}
+
+/// Push and hold until clear ([`Primitive::Hold`]) on the trial world of this one push
+/// ([`SimScene::trial_world`]); see [`hold_on`].
 pub fn execute_hold(
     sim: &SimScene,
     renderer: &Renderer,
@@ -622,7 +672,146 @@ pub fn execute_hold(
     leaf: u32,
     fruit: u32,
 ) -> PushRun {
-    let mut world = sim.trial_world(&[(leaf, plan)]);
+    let world = sim.trial_world(&[(leaf, plan)]);
+    hold_on(sim, renderer, robot, world, plan, params, leaf, fruit)
+}
+
+/// Arcs shorter than this radius (view plane, finger start to the leaf's stem socket) are not
+/// followed: the finger then moves straight along the plan's sweep direction, metres.
+pub const ARC_MIN_RADIUS: f32 = 0.01;
+/// The longest arc the finger follows about the leaf's socket, radians (a half turn: the leaf is
+/// then folded back over its stem side; a quarter turn left 20 of 54 pushes with exclusive
+/// ≥ 0.1 on 8 default scenes of seed 4242 partly covering, at gain / exclusive 0.40).
+pub const ARC_MAX_ANGLE: f32 = std::f32::consts::PI;
+
+/// How fast the finger may move toward or away from the socket to follow the covering part of
+/// the leaf, as a share of its speed along the arc.
+pub const RADIAL_SHARE: f32 = 1.0;
+
+/// The finger's path of the hold primitive in the view plane of d_k, re-aimed as it goes.
+///
+/// * **Arc about the socket.** The finger moves perpendicular to the line from the pushed leaf's
+///   stem socket (its hinge, projected on the view plane) to the finger, turning the way the
+///   plan's sweep direction points: an arc about the socket. A leaf is a blade hinged at its
+///   socket: a finger moving on a straight line while the leaf swings about the socket slides
+///   outward along the blade until the blade slips off its side and springs back (84 of 196
+///   pushes of the straight version on seed 4242 stopped on `max-push` at gain/exclusive 0.15);
+///   on the arc the contact stays at the same distance from the hinge.
+/// * **Radius follows the covering part.** At every control tick ([`CONTROL_HZ`]) the stop check
+///   renders the posed leaf against the fruit; the centroid of the pixels it still covers
+///   ([`Renderer::leaf_cover_view`]) sets the arc's target radius (its distance from the socket
+///   in view), and the finger moves toward that radius at up to [`RADIAL_SHARE`] × `speed`
+///   while it goes on along the arc: it keeps pushing the part of the leaf that still hides the
+///   fruit (a tip that lags behind, a blade that bends at its inner joint).
+/// * Depth along d_k stays the plan's. The path ends after `max_push` of travel or a half turn
+///   ([`ARC_MAX_ANGLE`]) about the socket; with the socket within [`ARC_MIN_RADIUS`] of the
+///   start in view it is the plan's straight sweep, not re-aimed.
+#[derive(Clone, Copy, Debug)]
+struct HoldPath {
+    /// Current tool point.
+    pos: Vec3,
+    /// View direction (unit).
+    d: Vec3,
+    /// View-plane basis.
+    uv: (Vec3, Vec3),
+    /// `Some((socket, axis))`: the leaf's socket and the signed rotation axis (±d_k).
+    arc: Option<(Vec3, Vec3)>,
+    /// Straight direction (no arc).
+    sweep: Vec3,
+    /// Arc radius the finger steers toward, metres.
+    radius_target: f32,
+    /// Angle turned about the socket, radians.
+    angle: f32,
+    /// Path length so far, metres.
+    travel: f32,
+    /// `max_push`.
+    max_travel: f32,
+}
+
+impl HoldPath {
+    fn new(sim: &SimScene, plan: &PushPlan, params: &PushParams, leaf: u32) -> Self {
+        let start = plan.waypoints[1];
+        let d = plan.d.normalize();
+        let socket = sim.scene.organs.get(leaf as usize).map(|o| o.socket).unwrap_or(start);
+        let rel = start - socket;
+        let r0 = rel - d * rel.dot(d);
+        let rho = r0.length();
+        let arc = (rho >= ARC_MIN_RADIUS).then(|| {
+            let axis = if d.cross(r0).dot(plan.sweep) >= 0.0 { d } else { -d };
+            (socket, axis)
+        });
+        Self {
+            pos: start,
+            d,
+            uv: crate::occlusion::view::view_basis(plan.d),
+            arc,
+            sweep: plan.sweep,
+            radius_target: rho,
+            angle: 0.0,
+            travel: 0.0,
+            max_travel: params.max_push,
+        }
+    }
+
+    /// Whether the path has ended (`max_push` of travel or [`ARC_MAX_ANGLE`] about the socket).
+    fn ended(&self) -> bool {
+        self.travel >= self.max_travel || self.angle >= ARC_MAX_ANGLE
+    }
+
+    /// Moves the tool point `ds` metres on along the path (toward the target radius too).
+    fn advance(&mut self, ds: f32) {
+        if self.ended() {
+            return;
+        }
+        let ds = ds.min(self.max_travel - self.travel);
+        self.travel += ds;
+        let Some((socket, axis)) = self.arc else {
+            self.pos += self.sweep * ds;
+            return;
+        };
+        let rel = self.pos - socket;
+        let depth = rel.dot(self.d);
+        let r = rel - self.d * depth;
+        let rho = r.length().max(ARC_MIN_RADIUS);
+        let turn = (ds / rho).min(ARC_MAX_ANGLE - self.angle);
+        self.angle += turn;
+        let step = RADIAL_SHARE * ds;
+        let new_rho = rho + (self.radius_target - rho).clamp(-step, step);
+        let r = (Rotation::from_axis_angle(axis, turn) * r) * (new_rho / rho);
+        self.pos = socket + self.d * depth + r;
+    }
+
+    /// Re-aims at the covering part of the leaf, centred at `centroid` (view-plane u, v).
+    fn aim(&mut self, centroid: (f32, f32)) {
+        let Some((socket, _)) = self.arc else { return };
+        let (u, v) = self.uv;
+        let (du, dv) = (centroid.0 - socket.dot(u), centroid.1 - socket.dot(v));
+        self.radius_target = (du * du + dv * dv).sqrt().max(ARC_MIN_RADIUS);
+    }
+}
+
+/// Push and hold until clear ([`Primitive::Hold`]) on `world` (the trial world, or the state a
+/// cumulative run left): the approach of the sweep, then the finger moves from the start beside
+/// the leaf edge at `speed` on an arc about the leaf's stem socket whose radius follows the part
+/// of the leaf that still covers the fruit ([`HoldPath`]);
+/// every 1/[`CONTROL_HZ`] s it renders the pushed leaf alone, posed, against the fruit's settled
+/// silhouette ([`Renderer::leaf_cover`]) and stops once the leaf covers at most [`CLEAR_SHARE`]
+/// of it, once the travel reaches `max_push` (or a half turn about the socket), or once the
+/// robot's contact force **on the pushed leaf** in a step exceeds `max_force` (contacts with other
+/// organs — a fruit, a peduncle, another leaf — do not stop the push: the limit protects the
+/// leaf being pushed; their peak is recorded as [`PushRun::peak_force_other`]); it then holds
+/// still for `hold` seconds.
+#[allow(clippy::too_many_arguments)]
+pub fn hold_on(
+    sim: &SimScene,
+    renderer: &Renderer,
+    robot: &Robot,
+    mut world: World,
+    plan: &PushPlan,
+    params: &PushParams,
+    leaf: u32,
+    fruit: u32,
+) -> PushRun {
     let rot = plan.rotation;
     if let Some(reason) = unreachable(robot, plan) {
         return failed(world, robot, plan, reason);
@@ -635,25 +824,20 @@ pub fn execute_hold(
     let approach = FingerPath::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed)], 0.0);
     let approach_steps = approach.steps(DT);
     let control_every = ((1.0 / CONTROL_HZ) / DT).round().max(1.0) as usize;
-    let sweep_len = (plan.waypoints[2] - plan.waypoints[1]).length();
+    let mut path = HoldPath::new(sim, plan, params, leaf);
     let mut pipeline = PhysicsPipeline::new();
     let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
+    let (mut leaf_impulse, mut other_impulse) = (0.0f32, 0.0f32);
     let mut stop: Option<(StopReason, f32)> = None;
     let mut failure = None;
     let mut step = 0usize;
     let mut hold_left = (params.hold / DT).ceil() as usize;
-    let mut travel = 0.0f32;
     loop {
         step += 1;
-        let moving = stop.is_none();
-        if moving && step > approach_steps {
-            travel = ((step - approach_steps) as f32 * DT * params.speed).min(sweep_len);
+        if stop.is_none() && step > approach_steps {
+            path.advance(params.speed * DT);
         }
-        let tcp = if step <= approach_steps {
-            approach.tcp_at(step as f32 * DT)
-        } else {
-            plan.waypoints[1] + plan.sweep * stop.map(|s| s.1).unwrap_or(travel)
-        };
+        let tcp = if step <= approach_steps { approach.tcp_at(step as f32 * DT) } else { path.pos };
         if let Some(b) = world.bodies.get_mut(sim.robot_body) {
             b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
         }
@@ -662,19 +846,24 @@ pub fn execute_hold(
             failure = Some(reason);
             break;
         }
-        let mut step_impulse = 0.0f32;
+        let (mut step_leaf, mut step_other) = (0.0f32, 0.0f32);
         for &rc in &sim.robot_colliders {
             for pair in world.narrow.contact_pairs_with(rc) {
                 let imp = pair.total_impulse_magnitude();
-                if imp.is_finite() {
-                    step_impulse = step_impulse.max(imp);
+                if !imp.is_finite() {
+                    continue;
                 }
-                if imp > 0.0 && (leaf_colliders.contains(&pair.collider1) || leaf_colliders.contains(&pair.collider2)) {
-                    touched = true;
+                if leaf_colliders.contains(&pair.collider1) || leaf_colliders.contains(&pair.collider2) {
+                    step_leaf = step_leaf.max(imp);
+                    touched |= imp > 0.0;
+                } else {
+                    step_other = step_other.max(imp);
                 }
             }
         }
-        max_impulse = max_impulse.max(step_impulse);
+        max_impulse = max_impulse.max(step_leaf).max(step_other);
+        leaf_impulse = leaf_impulse.max(step_leaf);
+        other_impulse = other_impulse.max(step_other);
         max_joint = max_joint.max(sim.max_joint_angle_deg(&world, leaf));
         if stop.is_some() {
             hold_left = hold_left.saturating_sub(1);
@@ -683,15 +872,18 @@ pub fn execute_hold(
             }
             continue;
         }
-        if step_impulse / DT > params.max_force {
-            stop = Some((StopReason::MaxForce, travel));
+        if step_leaf / DT > params.max_force {
+            stop = Some((StopReason::MaxForce, path.travel));
         } else if step > approach_steps && step.is_multiple_of(control_every) {
             let posed = sim.posed_vertices(&world, leaf);
-            let cover = renderer.leaf_cover(sim, leaf, &posed, fruit, plan.d).unwrap_or(1.0);
-            if cover <= CLEAR_SHARE {
-                stop = Some((StopReason::Clear, travel));
-            } else if travel >= sweep_len {
-                stop = Some((StopReason::MaxPush, travel));
+            let cover = renderer.leaf_cover_view(sim, leaf, &posed, fruit, plan.d);
+            let share = cover.as_ref().map(|c| c.share).unwrap_or(1.0);
+            if share <= CLEAR_SHARE {
+                stop = Some((StopReason::Clear, path.travel));
+            } else if path.ended() {
+                stop = Some((StopReason::MaxPush, path.travel));
+            } else if let Some(c) = cover.ok().and_then(|c| c.centroid) {
+                path.aim(c);
             }
         }
         if stop.is_some() && hold_left == 0 {
@@ -709,8 +901,9 @@ pub fn execute_hold(
         steps: step,
         robot_pose,
         stop: stop.map(|s| s.0).unwrap_or(StopReason::MaxPush),
-        travel: stop.map(|s| s.1).unwrap_or(travel),
-        peak_force: max_impulse / DT,
+        travel: stop.map(|s| s.1).unwrap_or(path.travel),
+        peak_force: leaf_impulse / DT,
+        peak_force_other: other_impulse / DT,
         final_joint_deg,
     }
 }

@@ -216,6 +216,7 @@ impl MjScene {
             travel: (plan.waypoints[2] - plan.waypoints[1]).length(),
             final_joint_deg: None,
             peak_force: max_impulse / self.opts.timestep as f32,
+            peak_force_other: 0.0,
         }
     }
 }

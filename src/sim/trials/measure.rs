@@ -71,6 +71,7 @@ pub(super) fn measure_trial(
         travel_mm: (run.travel * 1000.0) as f64,
         final_joint_deg: run.final_joint_deg.map(|x| x as f64),
         peak_force_n: run.peak_force as f64,
+        peak_force_other_n: run.peak_force_other as f64,
     };
     if run.failure.is_some() {
         return Ok(row);

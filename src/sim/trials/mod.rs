@@ -3,14 +3,17 @@
 //! sweep), each from the settled state; every ranker's top-1..3 picks are then read off these
 //! trials (a pick that covers nothing in view is not pushed and gains 0).
 //!
-//! Per query and ranker: gain@k = the best single-push gain among the ranker's first k picks
-//! (the robot tries them one at a time, the scene reset in between), efficiency = gain@1 / best
-//! gain over all candidates (only where the best gain is ≥ 0.01), regret = best − gain@1,
+//! Per query and ranker: gain@k = U before − U after the ranker's first k picks pushed in order
+//! on one world, each pushed leaf clipped where its push left it ([`cumulative`]; Rapier chains
+//! only, gain@2 and gain@3 are empty for the other physics models), best@k = the best single-push
+//! gain among the first k picks (each pushed from the settled state; the v1 gain@k), efficiency =
+//! gain@1 / best gain over all candidates (only where the best gain is ≥ 0.01), regret = best − gain@1,
 //! success = U after the top-1 push < 0.25. Label–gain agreement: Spearman's ρ between each label
 //! (exclusive, mass, potential) and the simulated gains over the pushed candidates of a query
 //! (defined for ≥ 3 candidates with non-constant values), averaged over queries, and pooled
 //! over all pushes.
 
+mod cumulative;
 mod execute;
 mod measure;
 mod output;
@@ -18,6 +21,7 @@ mod plan;
 mod rows;
 mod stats;
 
+use cumulative::*;
 use execute::*;
 use measure::*;
 pub use output::{pairs_csv, queries_csv, summary_csv, summary_table, trials_csv, write_outputs};
@@ -247,12 +251,44 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
             per_query[wi][qi].insert(ci, (t.gain, t.u_after));
         }
     }
+    // Cumulative top-k pushes (Rapier chains only: see `cumulative`).
+    let t2 = std::time::Instant::now();
+    let cumulative: Vec<Vec<Option<QueryCumulative>>> = if model == PhysicsModel::RapierChain {
+        let query_jobs: Vec<(usize, usize)> =
+            works.iter().enumerate().flat_map(|(wi, w)| (0..w.queries.len()).map(move |qi| (wi, qi))).collect();
+        let bar = if opts.progress {
+            ProgressBar::new(query_jobs.len() as u64).with_message("cumulative")
+        } else {
+            ProgressBar::hidden()
+        };
+        let done: Vec<QueryCumulative> = query_jobs
+            .par_iter()
+            .map(|&(wi, qi)| {
+                let (w, q) = (&works[wi], &works[wi].queries[qi]);
+                let gains = &per_query[wi][qi];
+                let sequences: Vec<Vec<usize>> =
+                    q.scores.iter().map(|s| ranker_order(q, Some(s), gains).into_iter().take(3).collect()).collect();
+                let greedy_first = ranker_order(q, None, gains).first().copied();
+                let c = cumulative_query(w, q, robot, &opts.push, &sequences, greedy_first).with_context(|| {
+                    format!("scene {} fruit {} direction {}: cumulative pushes", w.index, q.fruit, q.k)
+                });
+                bar.inc(1);
+                c
+            })
+            .collect::<Result<_>>()?;
+        bar.finish_and_clear();
+        let mut it = done.into_iter();
+        works.iter().map(|w| w.queries.iter().map(|_| it.next()).collect()).collect()
+    } else {
+        works.iter().map(|w| vec![None; w.queries.len()]).collect()
+    };
+    let cumulative_seconds = t2.elapsed().as_secs_f64();
     let mut queries = Vec::new();
     for (ri, name) in names.iter().enumerate() {
         for (wi, w) in works.iter().enumerate() {
             for (qi, q) in w.queries.iter().enumerate() {
                 let scores = q.scores.get(ri).map(|s| s.as_slice());
-                queries.push(query_rows(name, w, q, scores, &per_query[wi][qi]));
+                queries.push(query_rows(name, w, q, scores, &per_query[wi][qi], cumulative[wi][qi].as_ref()));
             }
         }
     }
@@ -284,5 +320,16 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
         .map(|w| (w.index, w.engine(model).map(|e| e.settle_report(&w.sim)).unwrap_or(w.sim.settle)))
         .collect();
     let pairs = push_pairs(names, &queries)?;
-    Ok(PushOutput { trials, queries, summary, pairs, correlations, settle, setup_seconds, trial_seconds, failures })
+    Ok(PushOutput {
+        trials,
+        queries,
+        summary,
+        pairs,
+        correlations,
+        settle,
+        setup_seconds,
+        trial_seconds,
+        cumulative_seconds,
+        failures,
+    })
 }

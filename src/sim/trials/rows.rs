@@ -75,9 +75,14 @@ pub struct TrialRow {
     /// degrees (empty where the engine does not track it: soft leaves, MuJoCo).
     #[serde(with = "csv_fields::opt_fixed3")]
     pub final_joint_deg: Option<f64>,
-    /// Largest robot contact force of a step (impulse over the step), N.
+    /// Largest contact force of a step (impulse over the step) of the robot on the pushed leaf
+    /// (hold; what `--max-force` limits) or on anything (sweep), N.
     #[serde(with = "csv_fields::fixed6")]
     pub peak_force_n: f64,
+    /// Hold: largest contact force of a step of the robot on other organs (fruits, peduncles,
+    /// other leaves; they do not stop the push), N; 0 for the sweep.
+    #[serde(with = "csv_fields::fixed6")]
+    pub peak_force_other_n: f64,
 }
 
 /// One query for one ranker (a row of `queries.csv` as a [`QueryRecord`]).
@@ -101,8 +106,12 @@ pub struct QueryRow {
     pub pushed: usize,
     /// Top-3 picks.
     pub picks: Vec<u32>,
-    /// gain@1..3.
-    pub gain: [f64; 3],
+    /// gain@1..3: U before − U after the ranker's first k picks pushed in order on one world,
+    /// each pushed leaf clipped where its push left it (`None` for k ≥ 2 where the physics model
+    /// runs no cumulative pushes: soft leaves, MuJoCo; gain@1 is always there).
+    pub gain: [Option<f64>; 3],
+    /// best@1..3: the best single push (each from the settled scene) among the first k picks.
+    pub best: [f64; 3],
     /// Best single-push gain over all candidates.
     pub best_gain: f64,
     /// gain@1 / best gain (None if best < [`MIN_BEST_GAIN`]).
@@ -126,8 +135,10 @@ pub struct SummaryRow {
     pub ranker: String,
     /// Queries.
     pub queries: usize,
-    /// Mean gain@1..3 with 95 % bootstrap intervals.
+    /// Mean gain@1..3 (cumulative) with 95 % bootstrap intervals.
     pub gain: [Option<MeanInterval>; 3],
+    /// Mean best@1..3 (best single push among the first k picks).
+    pub best: [Option<f64>; 3],
     /// Mean efficiency with its interval, over queries where it is defined.
     pub efficiency: Option<MeanInterval>,
     /// Queries with a defined efficiency.
@@ -169,8 +180,10 @@ pub struct PushOutput {
     pub settle: Vec<(u32, SettleReport)>,
     /// Seconds spent loading and settling scenes.
     pub setup_seconds: f64,
-    /// Seconds spent in trials (physics + re-render).
+    /// Seconds spent in the single-push trials (physics + re-render).
     pub trial_seconds: f64,
+    /// Seconds spent in the cumulative top-k pushes (Rapier chains only; 0 otherwise).
+    pub cumulative_seconds: f64,
     /// Trials that blew up or were unreachable.
     pub failures: usize,
 }
@@ -199,15 +212,25 @@ pub struct QueryRecord {
     /// Top-3 picks, `;`-joined.
     #[serde(with = "csv_fields::ids")]
     pub picks: Vec<u32>,
-    /// gain@1.
+    /// gain@1 (the top pick pushed from the settled scene).
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub gain1: Option<f64>,
+    /// gain@2: the top two picks pushed in order on one world, the first clipped (empty where
+    /// the physics model runs no cumulative pushes).
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub gain2: Option<f64>,
+    /// gain@3: the top three picks pushed in order.
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub gain3: Option<f64>,
+    /// best@1: the top pick's single-push gain (= gain@1).
     #[serde(with = "csv_fields::fixed6")]
-    pub gain1: f64,
-    /// gain@2.
+    pub best1: f64,
+    /// best@2: the best single push among the top two picks.
     #[serde(with = "csv_fields::fixed6")]
-    pub gain2: f64,
-    /// gain@3.
+    pub best2: f64,
+    /// best@3: the best single push among the top three picks.
     #[serde(with = "csv_fields::fixed6")]
-    pub gain3: f64,
+    pub best3: f64,
     /// Best single-push gain.
     #[serde(with = "csv_fields::fixed6")]
     pub best_gain: f64,
@@ -252,6 +275,9 @@ impl From<&QueryRow> for QueryRecord {
             gain1: r.gain[0],
             gain2: r.gain[1],
             gain3: r.gain[2],
+            best1: r.best[0],
+            best2: r.best[1],
+            best3: r.best[2],
             best_gain: r.best_gain,
             efficiency: r.efficiency,
             regret: r.regret,
@@ -278,6 +304,7 @@ impl From<QueryRecord> for QueryRow {
             pushed: r.pushed,
             picks: r.picks,
             gain: [r.gain1, r.gain2, r.gain3],
+            best: [r.best1, r.best2, r.best3],
             best_gain: r.best_gain,
             efficiency: r.efficiency,
             regret: r.regret,
@@ -324,6 +351,15 @@ pub struct SummaryRecord {
     /// High end.
     #[serde(with = "csv_fields::opt_fixed6")]
     pub gain3_hi: Option<f64>,
+    /// Mean best@1 (= gain@1).
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub best1: Option<f64>,
+    /// Mean best@2 (best single push among the first two picks).
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub best2: Option<f64>,
+    /// Mean best@3.
+    #[serde(with = "csv_fields::opt_fixed6")]
+    pub best3: Option<f64>,
     /// Mean efficiency.
     #[serde(with = "csv_fields::opt_fixed6")]
     pub efficiency: Option<f64>,
@@ -388,6 +424,9 @@ impl SummaryRecord {
             gain3: mean(r.gain[2]),
             gain3_lo: lo(r.gain[2]),
             gain3_hi: hi(r.gain[2]),
+            best1: r.best[0],
+            best2: r.best[1],
+            best3: r.best[2],
             efficiency: mean(r.efficiency),
             efficiency_lo: lo(r.efficiency),
             efficiency_hi: hi(r.efficiency),
@@ -440,6 +479,7 @@ mod tests {
             travel_mm: 42.5,
             final_joint_deg: Some(30.25),
             peak_force_n: 1.5,
+            peak_force_other_n: 3.25,
         };
         let failed =
             TrialRow { failure: Some("blow-up, \"reset\"".into()), peak_stress: None, touched: false, ..t.clone() };
@@ -454,7 +494,8 @@ mod tests {
             candidates: 6,
             pushed: 4,
             picks: vec![30, 31, 7],
-            gain: [0.125, 0.25, 0.25],
+            gain: [Some(0.125), Some(0.25), None],
+            best: [0.125, 0.25, 0.25],
             best_gain: 0.3125,
             efficiency: Some(0.4),
             regret: 0.1875,
@@ -471,6 +512,7 @@ mod tests {
             ranker: "random".into(),
             queries: 24,
             gain: [m(0.25), m(0.5), None],
+            best: [Some(0.25), Some(0.375), None],
             efficiency: m(0.75),
             efficiency_queries: 20,
             regret: Some(0.0625),

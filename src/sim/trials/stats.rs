@@ -48,47 +48,59 @@ pub(super) fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Per-query rows of one ranker (`scores` None = the sim-oracle).
+/// A ranker's candidate order for query `q` (`scores` None = the sim-oracle: by single-push gain,
+/// `gains` as in [`query_rows`]).
+pub(super) fn ranker_order(q: &Query, scores: Option<&[f64]>, gains: &HashMap<usize, (f64, f64)>) -> Vec<usize> {
+    let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
+    let rc: Vec<RankedCandidate> = match scores {
+        Some(s) => q
+            .candidates
+            .iter()
+            .zip(s)
+            .map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc })
+            .collect(),
+        None => q
+            .candidates
+            .iter()
+            .enumerate()
+            .map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) })
+            .collect(),
+    };
+    predicted_order(&rc)
+}
+
+/// Per-query rows of one ranker (`scores` None = the sim-oracle). `cumulative`: the query's
+/// cumulative pushes where the physics model runs them (the sim-oracle then takes the greedy
+/// picks); without them gain@2 and gain@3 are `None`.
 pub(super) fn query_rows(
     name: &str,
     work: &SceneWork,
     q: &Query,
     scores: Option<&[f64]>,
     gains: &HashMap<usize, (f64, f64)>,
+    cumulative: Option<&QueryCumulative>,
 ) -> QueryRow {
     // gains: candidate index → (gain, u_after) for pushed candidates that did not fail.
     let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
-    let order: Vec<usize> = match scores {
-        Some(s) => {
-            let rc: Vec<RankedCandidate> = q
-                .candidates
-                .iter()
-                .zip(s)
-                .map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc })
-                .collect();
-            predicted_order(&rc)
-        }
-        None => {
-            let rc: Vec<RankedCandidate> = q
-                .candidates
-                .iter()
-                .enumerate()
-                .map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) })
-                .collect();
-            predicted_order(&rc)
-        }
+    let order = ranker_order(q, scores, gains);
+    let picks: Vec<usize> = match (scores, cumulative) {
+        (None, Some(c)) if !c.greedy.is_empty() => c.greedy.clone(),
+        _ => order.iter().copied().take(3).collect(),
     };
-    let picks: Vec<usize> = order.iter().copied().take(3).collect();
-    let mut g = [0.0f64; 3];
+    let mut best_k = [0.0f64; 3];
     let mut best_so_far = f64::NEG_INFINITY;
-    for (slot, gk) in g.iter_mut().enumerate() {
+    for (slot, gk) in best_k.iter_mut().enumerate() {
         if let Some(&ci) = picks.get(slot) {
             best_so_far = best_so_far.max(gain_of(ci));
         }
         *gk = if best_so_far.is_finite() { best_so_far } else { 0.0 };
     }
-    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
     let u_before = q.before.union();
+    let g = match cumulative {
+        Some(c) => c.gains(&picks, u_before),
+        None => [Some(best_k[0]), None, None],
+    };
+    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
     let u_after_top1 = picks.first().and_then(|ci| gains.get(ci)).map(|g| g.1).unwrap_or(u_before);
     let pushed: Vec<usize> = {
         let mut v: Vec<usize> = gains.keys().copied().collect();
@@ -111,9 +123,10 @@ pub(super) fn query_rows(
         pushed: pushed.len(),
         picks: picks.iter().map(|&ci| q.candidates[ci].leaf).collect(),
         gain: g,
+        best: best_k,
         best_gain: best,
-        efficiency: (best >= MIN_BEST_GAIN).then(|| g[0] / best),
-        regret: best - g[0],
+        efficiency: (best >= MIN_BEST_GAIN).then(|| best_k[0] / best),
+        regret: best - best_k[0],
         u_after_top1,
         success: u_after_top1 < SUCCESS_UNION,
         rho_score,
@@ -123,13 +136,15 @@ pub(super) fn query_rows(
 
 pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     let ci = |v: &[f64]| bootstrap_mean_ci95(v, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED);
-    let gain = std::array::from_fn(|k| ci(&rows.iter().map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let gain = std::array::from_fn(|k| ci(&rows.iter().filter_map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let best = std::array::from_fn(|k| mean(&rows.iter().map(|r| r.best[k]).collect::<Vec<_>>()));
     let eff: Vec<f64> = rows.iter().filter_map(|r| r.efficiency).collect();
     let rho: Vec<f64> = rows.iter().filter_map(|r| r.rho_score).collect();
     SummaryRow {
         ranker: name.to_string(),
         queries: rows.len(),
         gain,
+        best,
         efficiency: ci(&eff),
         efficiency_queries: eff.len(),
         regret: mean(&rows.iter().map(|r| r.regret).collect::<Vec<_>>()),
@@ -138,7 +153,8 @@ pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     }
 }
 
-/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 and success (1 or 0) per query.
+/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 (cumulative; best@3 where the physics
+/// model runs no cumulative pushes) and success (1 or 0) per query.
 pub const PAIR_METRICS: [&str; 3] = ["gain@1", "gain@3", "success"];
 
 /// `pairs.csv` rows: every pair of the rankers of `queries` (in `names` order, the sim-oracle
@@ -156,7 +172,11 @@ pub fn push_pairs(names: &[String], queries: &[QueryRow]) -> Result<Vec<PairRow>
                 .map(|q| QueryValues {
                     scene: q.scene,
                     query: (q.fruit, q.direction),
-                    values: [q.gain[0], q.gain[2], if q.success { 1.0 } else { 0.0 }],
+                    values: [
+                        q.gain[0].unwrap_or(q.best[0]),
+                        q.gain[2].unwrap_or(q.best[2]),
+                        if q.success { 1.0 } else { 0.0 },
+                    ],
                 })
                 .collect(),
         })
