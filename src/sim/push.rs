@@ -679,10 +679,13 @@ pub fn execute_hold(
 /// Arcs shorter than this radius (view plane, finger start to the leaf's stem socket) are not
 /// followed: the finger then moves straight along the plan's sweep direction, metres.
 pub const ARC_MIN_RADIUS: f32 = 0.01;
-/// The longest arc the finger follows about the leaf's socket, radians (a half turn: the leaf is
-/// then folded back over its stem side; a quarter turn left 20 of 54 pushes with exclusive
-/// ≥ 0.1 on 8 default scenes of seed 4242 partly covering, at gain / exclusive 0.40).
-pub const ARC_MAX_ANGLE: f32 = std::f32::consts::PI;
+/// The longest arc the finger follows about the leaf's socket, radians: a quarter turn. A leaf
+/// swung further than that has left any fruit it covered away from its socket, or it has
+/// slipped: with a half turn, on the 54 pushes with exclusive ≥ 0.1 of 8 default scenes (seed
+/// 4242, 10 queries each), 4 more cleared but the 16 that still reached the end had slipped off
+/// and sprung back (gain / exclusive 0.12, against 0.40 for the 20 that reached the quarter turn),
+/// so gain / exclusive fell from 0.79 to 0.76 and Spearman(gain, exclusive) from 0.75 to 0.66.
+pub const ARC_MAX_ANGLE: f32 = std::f32::consts::FRAC_PI_2;
 
 /// How fast the finger may move toward or away from the socket to follow the covering part of
 /// the leaf, as a share of its speed along the arc.
@@ -703,8 +706,8 @@ pub const RADIAL_SHARE: f32 = 1.0;
 ///   in view), and the finger moves toward that radius at up to [`RADIAL_SHARE`] × `speed`
 ///   while it goes on along the arc: it keeps pushing the part of the leaf that still hides the
 ///   fruit (a tip that lags behind, a blade that bends at its inner joint).
-/// * Depth along d_k stays the plan's. The path ends after `max_push` of travel or a half turn
-///   ([`ARC_MAX_ANGLE`]) about the socket; with the socket within [`ARC_MIN_RADIUS`] of the
+/// * Depth along d_k stays the plan's. The path ends after `max_push` of travel or a quarter
+///   turn ([`ARC_MAX_ANGLE`]) about the socket; with the socket within [`ARC_MIN_RADIUS`] of the
 ///   start in view it is the plan's straight sweep, not re-aimed.
 #[derive(Clone, Copy, Debug)]
 struct HoldPath {
@@ -796,7 +799,7 @@ impl HoldPath {
 /// of the leaf that still covers the fruit ([`HoldPath`]);
 /// every 1/[`CONTROL_HZ`] s it renders the pushed leaf alone, posed, against the fruit's settled
 /// silhouette ([`Renderer::leaf_cover`]) and stops once the leaf covers at most [`CLEAR_SHARE`]
-/// of it, once the travel reaches `max_push` (or a half turn about the socket), or once the
+/// of it, once the travel reaches `max_push` (or a quarter turn about the socket), or once the
 /// robot's contact force **on the pushed leaf** in a step exceeds `max_force` (contacts with other
 /// organs — a fruit, a peduncle, another leaf — do not stop the push: the limit protects the
 /// leaf being pushed; their peak is recorded as [`PushRun::peak_force_other`]); it then holds
