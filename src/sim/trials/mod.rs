@@ -28,7 +28,7 @@ pub use output::{pairs_csv, queries_csv, summary_csv, summary_table, trials_csv,
 use plan::*;
 pub use rows::{LabelCorrelations, PushOutput, QueryRecord, QueryRow, SummaryRecord, SummaryRow, TrialRow};
 use stats::*;
-pub use stats::{PAIR_METRICS, push_pairs, spearman};
+pub use stats::{PAIR_METRICS, PRIMITIVE_MIN_EXCLUSIVE, PrimitiveFigures, primitive_figures, push_pairs, spearman};
 
 use crate::dataset::SplitChoice;
 use crate::dataset::manifest::read_manifest;

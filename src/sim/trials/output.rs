@@ -73,6 +73,15 @@ pub fn summary_table(out: &PushOutput) -> String {
         f(c.pooled[1]),
         f(c.pooled[2])
     );
+    let pf = primitive_figures(&out.trials);
+    let stops: Vec<String> = pf.by_stop.iter().map(|(r, n, g)| format!("{} {n} ({g:.3})", r.name())).collect();
+    s += &format!(
+        "pushes with exclusive >= {PRIMITIVE_MIN_EXCLUSIVE}: {}, gain / exclusive {}, Spearman(gain, exclusive) {}; by stop (gain / exclusive): {}\n",
+        pf.pushes,
+        f(pf.gain_over_exclusive),
+        f(pf.spearman),
+        if stops.is_empty() { "-".to_string() } else { stops.join(", ") }
+    );
     let separated = crate::metrics::paired::separated_pairs(&out.pairs);
     if separated.is_empty() {
         s += "paired (pairs.csv): this run separates no pair of rankers (95 % scene-bootstrap CI excluding 0 and Wilcoxon p < 0.05)\n";

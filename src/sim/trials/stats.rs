@@ -4,6 +4,7 @@
 use super::*;
 use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows};
 use crate::metrics::{RankedCandidate, bootstrap_mean_ci95, predicted_order};
+use crate::sim::push::StopReason;
 use std::collections::HashMap;
 
 /// Spearman's ρ with average ranks for ties; `None` for fewer than 3 pairs or a constant side.
@@ -153,6 +154,50 @@ pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     }
 }
 
+/// Pushes whose leaf hides at least this exclusive share count for [`primitive_figures`].
+pub const PRIMITIVE_MIN_EXCLUSIVE: f64 = 0.1;
+
+/// How much of what its leaf alone hides a push reveals: over the clean pushes whose exclusive
+/// share is at least [`PRIMITIVE_MIN_EXCLUSIVE`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PrimitiveFigures {
+    /// Pushes counted.
+    pub pushes: usize,
+    /// Σ gain / Σ exclusive (`None` without pushes).
+    pub gain_over_exclusive: Option<f64>,
+    /// Spearman ρ between gain and exclusive.
+    pub spearman: Option<f64>,
+    /// Per stop reason that occurs: (reason, pushes, Σ gain / Σ exclusive).
+    pub by_stop: Vec<(StopReason, usize, f64)>,
+}
+
+/// [`PrimitiveFigures`] of a run's trials (issue 15's target: gain / exclusive ≥ 0.8 and
+/// Spearman ≥ 0.8).
+pub fn primitive_figures(trials: &[TrialRow]) -> PrimitiveFigures {
+    let sel: Vec<&TrialRow> =
+        trials.iter().filter(|t| t.failure.is_none() && t.exclusive >= PRIMITIVE_MIN_EXCLUSIVE).collect();
+    let ratio = |rows: &[&TrialRow]| {
+        let e: f64 = rows.iter().map(|t| t.exclusive).sum();
+        (e > 0.0).then(|| rows.iter().map(|t| t.gain).sum::<f64>() / e)
+    };
+    let by_stop = [StopReason::SweepEnd, StopReason::Clear, StopReason::MaxPush, StopReason::MaxForce]
+        .into_iter()
+        .filter_map(|r| {
+            let rows: Vec<&TrialRow> = sel.iter().copied().filter(|t| t.stop == r).collect();
+            ratio(&rows).map(|g| (r, rows.len(), g))
+        })
+        .collect();
+    PrimitiveFigures {
+        pushes: sel.len(),
+        gain_over_exclusive: ratio(&sel),
+        spearman: spearman(
+            &sel.iter().map(|t| t.gain).collect::<Vec<_>>(),
+            &sel.iter().map(|t| t.exclusive).collect::<Vec<_>>(),
+        ),
+        by_stop,
+    }
+}
+
 /// Metrics of `pairs.csv`, in its order: gain@1, gain@3 (cumulative; best@3 where the physics
 /// model runs no cumulative pushes) and success (1 or 0) per query.
 pub const PAIR_METRICS: [&str; 3] = ["gain@1", "gain@3", "success"];
@@ -187,6 +232,24 @@ pub fn push_pairs(names: &[String], queries: &[QueryRow]) -> Result<Vec<PairRow>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn primitive_figures_count_clean_pushes_with_an_exclusive_share() {
+        let t = |exclusive: f64, gain: f64, stop: StopReason| TrialRow { exclusive, gain, stop, ..TrialRow::default() };
+        let failed = TrialRow { failure: Some("blow-up".into()), ..t(0.5, 0.5, StopReason::Clear) };
+        let rows = [
+            t(0.5, 0.5, StopReason::Clear),
+            t(0.25, 0.125, StopReason::MaxPush),
+            t(0.125, 0.0, StopReason::MaxPush),
+            t(0.05, 0.05, StopReason::Clear),
+            failed,
+        ];
+        let f = primitive_figures(&rows);
+        assert_eq!(f.pushes, 3);
+        assert_eq!(f.gain_over_exclusive, Some(0.625 / 0.875));
+        assert_eq!(f.spearman, Some(1.0));
+        assert_eq!(f.by_stop, vec![(StopReason::Clear, 1, 1.0), (StopReason::MaxPush, 2, 0.125 / 0.375)]);
+    }
 
     #[test]
     fn spearman_handles_ties_and_degenerate_input() {
