@@ -40,6 +40,7 @@ pub fn summary_table(out: &PushOutput) -> String {
         ("gain@1", Align::Right),
         ("gain@2", Align::Right),
         ("gain@3", Align::Right),
+        ("best@3", Align::Right),
         ("efficiency", Align::Right),
         ("success", Align::Right),
         ("rho", Align::Right),
@@ -51,6 +52,7 @@ pub fn summary_table(out: &PushOutput) -> String {
             ci(r.gain[0]),
             ci(r.gain[1]),
             ci(r.gain[2]),
+            f(r.best[2]),
             ci(r.efficiency),
             ci(r.success),
             f(r.rho_score),
@@ -70,6 +72,15 @@ pub fn summary_table(out: &PushOutput) -> String {
         f(c.pooled[0]),
         f(c.pooled[1]),
         f(c.pooled[2])
+    );
+    let pf = primitive_figures(&out.trials);
+    let stops: Vec<String> = pf.by_stop.iter().map(|(r, n, g)| format!("{} {n} ({g:.3})", r.name())).collect();
+    s += &format!(
+        "pushes with exclusive >= {PRIMITIVE_MIN_EXCLUSIVE}: {}, gain / exclusive {}, Spearman(gain, exclusive) {}; by stop (gain / exclusive): {}\n",
+        pf.pushes,
+        f(pf.gain_over_exclusive),
+        f(pf.spearman),
+        if stops.is_empty() { "-".to_string() } else { stops.join(", ") }
     );
     let separated = crate::metrics::paired::separated_pairs(&out.pairs);
     if separated.is_empty() {

@@ -4,6 +4,7 @@
 use super::*;
 use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows};
 use crate::metrics::{RankedCandidate, bootstrap_mean_ci95, predicted_order};
+use crate::sim::push::StopReason;
 use std::collections::HashMap;
 
 /// Spearman's ρ with average ranks for ties; `None` for fewer than 3 pairs or a constant side.
@@ -48,47 +49,59 @@ pub(super) fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Per-query rows of one ranker (`scores` None = the sim-oracle).
+/// A ranker's candidate order for query `q` (`scores` None = the sim-oracle: by single-push gain,
+/// `gains` as in [`query_rows`]).
+pub(super) fn ranker_order(q: &Query, scores: Option<&[f64]>, gains: &HashMap<usize, (f64, f64)>) -> Vec<usize> {
+    let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
+    let rc: Vec<RankedCandidate> = match scores {
+        Some(s) => q
+            .candidates
+            .iter()
+            .zip(s)
+            .map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc })
+            .collect(),
+        None => q
+            .candidates
+            .iter()
+            .enumerate()
+            .map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) })
+            .collect(),
+    };
+    predicted_order(&rc)
+}
+
+/// Per-query rows of one ranker (`scores` None = the sim-oracle). `cumulative`: the query's
+/// cumulative pushes where the physics model runs them (the sim-oracle then takes the greedy
+/// picks); without them gain@2 and gain@3 are `None`.
 pub(super) fn query_rows(
     name: &str,
     work: &SceneWork,
     q: &Query,
     scores: Option<&[f64]>,
     gains: &HashMap<usize, (f64, f64)>,
+    cumulative: Option<&QueryCumulative>,
 ) -> QueryRow {
     // gains: candidate index → (gain, u_after) for pushed candidates that did not fail.
     let gain_of = |ci: usize| gains.get(&ci).map(|g| g.0).unwrap_or(0.0);
-    let order: Vec<usize> = match scores {
-        Some(s) => {
-            let rc: Vec<RankedCandidate> = q
-                .candidates
-                .iter()
-                .zip(s)
-                .map(|(c, &sc)| RankedCandidate { leaf: c.leaf, gain: c.mass, score: sc })
-                .collect();
-            predicted_order(&rc)
-        }
-        None => {
-            let rc: Vec<RankedCandidate> = q
-                .candidates
-                .iter()
-                .enumerate()
-                .map(|(ci, c)| RankedCandidate { leaf: c.leaf, gain: 0.0, score: gain_of(ci) })
-                .collect();
-            predicted_order(&rc)
-        }
+    let order = ranker_order(q, scores, gains);
+    let picks: Vec<usize> = match (scores, cumulative) {
+        (None, Some(c)) if !c.greedy.is_empty() => c.greedy.clone(),
+        _ => order.iter().copied().take(3).collect(),
     };
-    let picks: Vec<usize> = order.iter().copied().take(3).collect();
-    let mut g = [0.0f64; 3];
+    let mut best_k = [0.0f64; 3];
     let mut best_so_far = f64::NEG_INFINITY;
-    for (slot, gk) in g.iter_mut().enumerate() {
+    for (slot, gk) in best_k.iter_mut().enumerate() {
         if let Some(&ci) = picks.get(slot) {
             best_so_far = best_so_far.max(gain_of(ci));
         }
         *gk = if best_so_far.is_finite() { best_so_far } else { 0.0 };
     }
-    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
     let u_before = q.before.union();
+    let g = match cumulative {
+        Some(c) => c.gains(&picks, u_before),
+        None => [Some(best_k[0]), None, None],
+    };
+    let best = q.candidates.iter().enumerate().map(|(ci, _)| gain_of(ci)).fold(0.0f64, f64::max);
     let u_after_top1 = picks.first().and_then(|ci| gains.get(ci)).map(|g| g.1).unwrap_or(u_before);
     let pushed: Vec<usize> = {
         let mut v: Vec<usize> = gains.keys().copied().collect();
@@ -111,9 +124,10 @@ pub(super) fn query_rows(
         pushed: pushed.len(),
         picks: picks.iter().map(|&ci| q.candidates[ci].leaf).collect(),
         gain: g,
+        best: best_k,
         best_gain: best,
-        efficiency: (best >= MIN_BEST_GAIN).then(|| g[0] / best),
-        regret: best - g[0],
+        efficiency: (best >= MIN_BEST_GAIN).then(|| best_k[0] / best),
+        regret: best - best_k[0],
         u_after_top1,
         success: u_after_top1 < SUCCESS_UNION,
         rho_score,
@@ -123,13 +137,15 @@ pub(super) fn query_rows(
 
 pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     let ci = |v: &[f64]| bootstrap_mean_ci95(v, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED);
-    let gain = std::array::from_fn(|k| ci(&rows.iter().map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let gain = std::array::from_fn(|k| ci(&rows.iter().filter_map(|r| r.gain[k]).collect::<Vec<_>>()));
+    let best = std::array::from_fn(|k| mean(&rows.iter().map(|r| r.best[k]).collect::<Vec<_>>()));
     let eff: Vec<f64> = rows.iter().filter_map(|r| r.efficiency).collect();
     let rho: Vec<f64> = rows.iter().filter_map(|r| r.rho_score).collect();
     SummaryRow {
         ranker: name.to_string(),
         queries: rows.len(),
         gain,
+        best,
         efficiency: ci(&eff),
         efficiency_queries: eff.len(),
         regret: mean(&rows.iter().map(|r| r.regret).collect::<Vec<_>>()),
@@ -138,7 +154,52 @@ pub(super) fn summarize(name: &str, rows: &[&QueryRow]) -> SummaryRow {
     }
 }
 
-/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 and success (1 or 0) per query.
+/// Pushes whose leaf hides at least this exclusive share count for [`primitive_figures`].
+pub const PRIMITIVE_MIN_EXCLUSIVE: f64 = 0.1;
+
+/// How much of what its leaf alone hides a push reveals: over the clean pushes whose exclusive
+/// share is at least [`PRIMITIVE_MIN_EXCLUSIVE`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PrimitiveFigures {
+    /// Pushes counted.
+    pub pushes: usize,
+    /// Σ gain / Σ exclusive (`None` without pushes).
+    pub gain_over_exclusive: Option<f64>,
+    /// Spearman ρ between gain and exclusive.
+    pub spearman: Option<f64>,
+    /// Per stop reason that occurs: (reason, pushes, Σ gain / Σ exclusive).
+    pub by_stop: Vec<(StopReason, usize, f64)>,
+}
+
+/// [`PrimitiveFigures`] of a run's trials (issue 15's target: gain / exclusive ≥ 0.8 and
+/// Spearman ≥ 0.8).
+pub fn primitive_figures(trials: &[TrialRow]) -> PrimitiveFigures {
+    let sel: Vec<&TrialRow> =
+        trials.iter().filter(|t| t.failure.is_none() && t.exclusive >= PRIMITIVE_MIN_EXCLUSIVE).collect();
+    let ratio = |rows: &[&TrialRow]| {
+        let e: f64 = rows.iter().map(|t| t.exclusive).sum();
+        (e > 0.0).then(|| rows.iter().map(|t| t.gain).sum::<f64>() / e)
+    };
+    let by_stop = [StopReason::SweepEnd, StopReason::Clear, StopReason::MaxPush, StopReason::MaxForce]
+        .into_iter()
+        .filter_map(|r| {
+            let rows: Vec<&TrialRow> = sel.iter().copied().filter(|t| t.stop == r).collect();
+            ratio(&rows).map(|g| (r, rows.len(), g))
+        })
+        .collect();
+    PrimitiveFigures {
+        pushes: sel.len(),
+        gain_over_exclusive: ratio(&sel),
+        spearman: spearman(
+            &sel.iter().map(|t| t.gain).collect::<Vec<_>>(),
+            &sel.iter().map(|t| t.exclusive).collect::<Vec<_>>(),
+        ),
+        by_stop,
+    }
+}
+
+/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 (cumulative; best@3 where the physics
+/// model runs no cumulative pushes) and success (1 or 0) per query.
 pub const PAIR_METRICS: [&str; 3] = ["gain@1", "gain@3", "success"];
 
 /// `pairs.csv` rows: every pair of the rankers of `queries` (in `names` order, the sim-oracle
@@ -156,7 +217,11 @@ pub fn push_pairs(names: &[String], queries: &[QueryRow]) -> Result<Vec<PairRow>
                 .map(|q| QueryValues {
                     scene: q.scene,
                     query: (q.fruit, q.direction),
-                    values: [q.gain[0], q.gain[2], if q.success { 1.0 } else { 0.0 }],
+                    values: [
+                        q.gain[0].unwrap_or(q.best[0]),
+                        q.gain[2].unwrap_or(q.best[2]),
+                        if q.success { 1.0 } else { 0.0 },
+                    ],
                 })
                 .collect(),
         })
@@ -167,6 +232,24 @@ pub fn push_pairs(names: &[String], queries: &[QueryRow]) -> Result<Vec<PairRow>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn primitive_figures_count_clean_pushes_with_an_exclusive_share() {
+        let t = |exclusive: f64, gain: f64, stop: StopReason| TrialRow { exclusive, gain, stop, ..TrialRow::default() };
+        let failed = TrialRow { failure: Some("blow-up".into()), ..t(0.5, 0.5, StopReason::Clear) };
+        let rows = [
+            t(0.5, 0.5, StopReason::Clear),
+            t(0.25, 0.125, StopReason::MaxPush),
+            t(0.125, 0.0, StopReason::MaxPush),
+            t(0.05, 0.05, StopReason::Clear),
+            failed,
+        ];
+        let f = primitive_figures(&rows);
+        assert_eq!(f.pushes, 3);
+        assert_eq!(f.gain_over_exclusive, Some(0.625 / 0.875));
+        assert_eq!(f.spearman, Some(1.0));
+        assert_eq!(f.by_stop, vec![(StopReason::Clear, 1, 1.0), (StopReason::MaxPush, 2, 0.125 / 0.375)]);
+    }
 
     #[test]
     fn spearman_handles_ties_and_degenerate_input() {
