@@ -609,7 +609,7 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
                 pool.paired.push(PairedQuery {
                     cluster: (c.index, q.scene),
                     query: (q.fruit, q.direction),
-                    values: [q.gain1, q.gain3, flag(q.success)],
+                    values: [q.gain1.unwrap_or(q.best1), q.gain3.unwrap_or(q.best3), flag(q.success)],
                 });
                 g.queries.push((prefix.clone(), q));
             }
