@@ -33,6 +33,23 @@ pub enum BenchCommand {
         /// MuJoCo only: how its finger follows the trajectory.
         #[arg(long, default_value = "mocap", value_parser = finger_drive())]
         mujoco_finger: FingerDrive,
+        /// Generator preset of the scenes: default or greenhouse.
+        #[arg(long, default_value = "default", value_parser = super::dataset::generator_preset())]
+        preset: String,
+        /// Rapier's trial worlds simulate the whole scene instead of what the pushes can reach.
+        #[arg(long, conflicts_with = "whole_scene")]
+        no_local: bool,
+        /// Also run Rapier's chains on whole-scene trial worlds (the scenes prepared again) and
+        /// print how far their gains lie from the local run's.
+        #[arg(long)]
+        whole_scene: bool,
+        /// Local physics: how far beyond the finger path and the pushed leaf an organ is still
+        /// simulated, metres.
+        #[arg(long, default_value_t = sgdor::sim::local::DEFAULT_MARGIN)]
+        reach_margin: f32,
+        /// Local physics: only settled islands of at least this many bodies are cut to the reach.
+        #[arg(long, default_value_t = sgdor::sim::local::DEFAULT_MIN_ISLAND)]
+        min_island: usize,
     },
     /// SG-DOR: training ms/step (data pipeline included) and inference ms/scene.
     #[cfg(feature = "learn")]
@@ -108,12 +125,30 @@ impl BenchCommand {
     /// Runs the benchmark and prints its figures.
     pub fn run(self) -> Result<()> {
         match self {
-            BenchCommand::Push { scenes, queries, seed, robot, models, mujoco_finger } => {
+            BenchCommand::Push {
+                scenes,
+                queries,
+                seed,
+                robot,
+                models,
+                mujoco_finger,
+                preset,
+                no_local,
+                whole_scene,
+                reach_margin,
+                min_island,
+            } => {
                 check_finger(mujoco_finger)?;
+                if !(reach_margin.is_finite() && reach_margin >= 0.0) {
+                    anyhow::bail!("--reach-margin must be a finite number of metres ≥ 0, got {reach_margin}");
+                }
                 let opts = bench::push::PushBenchOptions {
                     robot,
                     models: models_or_all(&models)?,
                     finger: mujoco_finger,
+                    preset: super::dataset::parse_preset(&preset)?,
+                    local: sgdor::sim::local::LocalPhysics { enabled: !no_local, margin: reach_margin, min_island },
+                    whole_scene,
                     ..bench::push::PushBenchOptions::new(scenes, queries, seed)
                 };
                 for b in bench::push::bench_push(&opts)? {

@@ -19,6 +19,7 @@
 pub mod compare;
 pub mod engine;
 pub mod leaf;
+pub mod local;
 pub mod measure;
 pub mod model;
 #[cfg(feature = "mujoco")]

@@ -35,9 +35,11 @@
 //! settled scene reproduces the labelled one ([`SettleReport`] measures how well).
 
 use super::leaf::{self, OrganChain, Spring};
+use super::local::LocalPhysics;
 use super::robot::Robot;
 use crate::plant::{OrganClass, Scene};
 use anyhow::{Result, bail};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Rotation, Vec3};
 use rapier3d::prelude::*;
 use std::collections::HashSet;
@@ -306,6 +308,16 @@ pub struct SimScene {
     pub settle: SettleReport,
     /// Relative rotation (parent⁻¹ · child) of every joint in the settled world.
     pub settled_relative: Vec<Rotation>,
+    /// Per organ: the box of its colliders in the settled world (`None` without a body).
+    pub organ_bounds: Vec<Option<Aabb>>,
+    /// The robot's tool centre point in its body frame ([`Robot::tcp`]).
+    pub robot_tcp: Vec3,
+    /// Largest half-extent of a robot collider's box, metres.
+    pub robot_extent: f32,
+    /// What a trial world simulates ([`Self::trial_world`]).
+    pub local: LocalPhysics,
+    /// Per part: its settled island ([`super::local::settled_islands`]).
+    pub body_island: Vec<usize>,
 }
 
 /// Physics model settings.
@@ -321,6 +333,9 @@ pub struct PhysicsOptions {
     pub fruit_damping_ratio: f32,
     /// Settling schedule.
     pub settle: SettleOptions,
+    /// What a trial world simulates: only what the trial's pushes can reach (the default), or
+    /// the whole settled world ([`super::local`]).
+    pub local: LocalPhysics,
 }
 
 impl Default for PhysicsOptions {
@@ -331,6 +346,7 @@ impl Default for PhysicsOptions {
             fruit_sag_rad: leaf::FRUIT_SAG_RAD,
             fruit_damping_ratio: leaf::FRUIT_DAMPING_RATIO,
             settle: SettleOptions::default(),
+            local: LocalPhysics::default(),
         }
     }
 }
@@ -499,6 +515,14 @@ impl SimScene {
         }
 
         let filter = rest_overlaps(&w);
+        let robot_extent = robot_colliders
+            .iter()
+            .filter_map(|&c| w.colliders.get(c))
+            .map(|c| {
+                let b = c.shape().compute_local_aabb();
+                (b.maxs - b.mins).max_element() * 0.5
+            })
+            .fold(0.0f32, f32::max);
         let mut sim = Self {
             scene: scene.clone(),
             world: w,
@@ -513,6 +537,11 @@ impl SimScene {
             filter,
             settle: SettleReport::default(),
             settled_relative: Vec::new(),
+            organ_bounds: Vec::new(),
+            robot_tcp: robot.tcp,
+            robot_extent,
+            local: opts.local,
+            body_island: Vec::new(),
         };
         sim.settle(&opts.settle);
         Ok(sim)
@@ -543,12 +572,17 @@ impl SimScene {
         steps
     }
 
-    /// The world a trial starts from, for the pushes it will run in order (leaf, plan): today a clone
-    /// of the whole settled world. The one place a trial world is made, so that what a push can
-    /// touch (local physics) is decided here and nowhere else.
+    /// The world a trial starts from, for the pushes it will run in order (leaf, plan): a clone of
+    /// the settled world in which, with [`Self::local`] enabled, every organ body out of reach of
+    /// the pushes is fixed at its settled pose ([`super::local`]). The one place a trial world is
+    /// made, so what a push can touch is decided here and nowhere else. Every handle of
+    /// [`Self::parts`] is valid in it.
     pub fn trial_world(&self, pushes: &[(u32, &super::push::PushPlan)]) -> World {
-        let _ = pushes;
-        self.world.clone()
+        let mut world = self.world.clone();
+        if self.local.enabled {
+            super::local::freeze_out_of_reach(self, &mut world, pushes, &self.local);
+        }
+        world
     }
 
     /// Relative rotation parent⁻¹ · child of joint `j` in `world`.
@@ -594,6 +628,20 @@ impl SimScene {
         self.world.step(&mut pipeline, &self.filter);
         steps += 1;
         self.settled_relative = (0..self.joints.len()).map(|j| self.relative_rotation(&self.world, j)).collect();
+        self.organ_bounds = self
+            .organ_parts
+            .iter()
+            .map(|parts| {
+                let mut boxes = parts
+                    .iter()
+                    .flat_map(|&p| self.parts[p].colliders.iter())
+                    .filter_map(|&c| self.world.colliders.get(c))
+                    .map(|c| c.compute_aabb());
+                let first = boxes.next()?;
+                Some(boxes.fold(first, |a, b| a.merged(&b)))
+            })
+            .collect();
+        self.body_island = super::local::settled_islands(self);
         // Displacement between labelled and settled geometry.
         let posed: Vec<Vec<Vec3>> = self.scene.organs.iter().map(|o| self.posed_vertices(&self.world, o.id)).collect();
         self.settle = SettleReport::measure(&self.scene, &posed, steps, self.world.islands.active_bodies().count());

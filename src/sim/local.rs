@@ -1,0 +1,185 @@
+//! Local physics: a trial world in which only what the trial's pushes can touch is simulated
+//! (docs/design.md#local-physics).
+//!
+//! The settled world is asleep, and a push wakes what the finger touches. Rapier then wakes the
+//! whole island of the touched body ([`settled_islands`]: bodies linked by joints and touching
+//! contacts), and in a dense canopy leaves touch leaves across plants, so one push would step
+//! most of the row. [`freeze_out_of_reach`] turns every body of such an island that lies out of
+//! reach of the trial into a fixed body at its settled pose (the pose a sleeping body keeps until
+//! it is woken), so the island the finger wakes ends where the reach ends. Bodies are frozen, not
+//! removed: every handle of [`SimScene::parts`] stays valid in the trial world, and a frozen body
+//! still supports what rests on it, as the sleeping body did. Where every island a trial wakes
+//! lies in reach (the usual case in the default canopy), nothing is frozen and the trial is the
+//! whole-scene trial, bit for bit; so is every trial whose woken islands are smaller than
+//! [`LocalPhysics::min_island`] (the default canopy's islands are), since freezing bodies costs
+//! more than a small island's steps save (measured: `sgdor bench push --whole-scene`).
+//!
+//! **Reach** of one push: the box around the pushed leaf's settled geometry and every pose of the
+//! robot's colliders along the plan's waypoints (start → end of approach → end of sweep, sampled
+//! finely enough that consecutive collider boxes overlap), grown by [`LocalPhysics::margin`] on
+//! every side. An organ is in reach when the box of its settled colliders meets the reach of any
+//! push of the trial; its whole chain (every segment, a fruit with its peduncle) is then
+//! simulated. Stems are fixed bodies anyway.
+//!
+//! The reach is a heuristic, not a bound: a leaf swinging far after the finger lets go can touch
+//! an organ outside it. `tests/local_physics.rs` checks it against the whole scene
+//! (trial results equal to those of the whole-scene world on test scenes) and `sgdor bench push
+//! --whole-scene` reports the difference on any scenes.
+
+use super::physics::{SimScene, World};
+use super::push::PushPlan;
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::math::Pose;
+use rapier3d::prelude::{RigidBodyHandle, RigidBodyType};
+use std::collections::{HashMap, HashSet};
+
+/// Default [`LocalPhysics::margin`], metres.
+pub const DEFAULT_MARGIN: f32 = 0.10;
+/// Default [`LocalPhysics::min_island`]: above the largest settled island of the default
+/// canopy's scenes measured (33 parts), so default scenes run whole-scene trials.
+pub const DEFAULT_MIN_ISLAND: usize = 64;
+
+/// Whether trial worlds are local, how far beyond the finger path and the pushed leaf, and
+/// which islands are cut.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalPhysics {
+    /// Simulate only what is in reach (`false`: the whole settled world, the reference).
+    pub enabled: bool,
+    /// Growth of each push's reach box on every side, metres.
+    pub margin: f32,
+    /// Only islands of at least this many parts are cut to the reach; smaller ones wake whole,
+    /// as in the whole scene (freezing a body costs more than a small island's few steps save).
+    pub min_island: usize,
+}
+
+impl Default for LocalPhysics {
+    fn default() -> Self {
+        Self { enabled: true, margin: DEFAULT_MARGIN, min_island: DEFAULT_MIN_ISLAND }
+    }
+}
+
+impl LocalPhysics {
+    /// The whole settled world in every trial (no freezing).
+    pub fn whole_scene() -> Self {
+        Self { enabled: false, ..Self::default() }
+    }
+}
+
+/// The reach box of one push (see the module docs).
+pub fn push_reach(sim: &SimScene, leaf: u32, plan: &PushPlan, margin: f32) -> Aabb {
+    let mut reach = sim.organ_bounds.get(leaf as usize).copied().flatten().unwrap_or_else(Aabb::new_invalid);
+    for (a, b) in plan.waypoints.iter().zip(plan.waypoints.iter().skip(1)) {
+        // Samples every half collider width along the leg, so the boxes cover the swept volume.
+        let steps = ((*b - *a).length() / (0.5 * sim.robot_extent.max(1e-3))).ceil().max(1.0) as usize;
+        for i in 0..=steps {
+            let tcp = a.lerp(*b, i as f32 / steps as f32);
+            let body = Pose::from_parts(tcp - plan.rotation * sim.robot_tcp, plan.rotation);
+            for &c in &sim.robot_colliders {
+                if let Some(col) = sim.world.colliders.get(c) {
+                    let pose = body * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+                    reach.merge(&col.shape().compute_aabb(&pose));
+                }
+            }
+        }
+    }
+    reach.loosened(margin)
+}
+
+/// Organs in reach of any of `pushes` (per organ, in organ order).
+pub fn organs_in_reach(sim: &SimScene, pushes: &[(u32, &PushPlan)], margin: f32) -> Vec<bool> {
+    let reach: Vec<Aabb> = pushes.iter().map(|(leaf, plan)| push_reach(sim, *leaf, plan, margin)).collect();
+    let mut local: Vec<bool> =
+        sim.organ_bounds.iter().map(|b| b.as_ref().is_some_and(|b| reach.iter().any(|r| r.intersects(b)))).collect();
+    for (leaf, _) in pushes {
+        if let Some(l) = local.get_mut(*leaf as usize) {
+            *l = true;
+        }
+    }
+    local
+}
+
+/// Per part of `sim`: the settled island it belongs to (parts of one body share it), as Rapier
+/// wakes them: dynamic bodies linked by a joint or by a touching contact pair in the settled
+/// world. A sleeping body wakes with its island, so an island the trial touches is woken whole;
+/// islands it does not touch stay asleep, exactly at their settled poses.
+pub fn settled_islands(sim: &SimScene) -> Vec<usize> {
+    let index: HashMap<RigidBodyHandle, usize> = sim.parts.iter().enumerate().rev().map(|(i, p)| (p.body, i)).collect();
+    let mut root: Vec<usize> = (0..sim.parts.len()).collect();
+    fn find(root: &mut [usize], mut i: usize) -> usize {
+        while root[i] != i {
+            root[i] = root[root[i]];
+            i = root[i];
+        }
+        i
+    }
+    let dynamic = |h: RigidBodyHandle| sim.world.bodies.get(h).is_some_and(|b| b.is_dynamic());
+    let mut link = |a: RigidBodyHandle, b: RigidBodyHandle| {
+        if let (Some(&i), Some(&j)) = (index.get(&a), index.get(&b))
+            && dynamic(a)
+            && dynamic(b)
+        {
+            let (ri, rj) = (find(&mut root, i), find(&mut root, j));
+            root[ri.max(rj)] = ri.min(rj);
+        }
+    };
+    for (_, j) in sim.world.joints.iter() {
+        link(j.body1(), j.body2());
+    }
+    for pair in sim.world.narrow.contact_pairs() {
+        if !pair.has_any_active_contact() {
+            continue;
+        }
+        let body = |c| sim.world.colliders.get(c).and_then(|c| c.parent());
+        if let (Some(a), Some(b)) = (body(pair.collider1), body(pair.collider2)) {
+            link(a, b);
+        }
+    }
+    (0..sim.parts.len()).map(|i| find(&mut root, index[&sim.parts[i].body])).collect()
+}
+
+/// Makes fixed, in `world` (a clone of the settled world), every dynamic organ body out of reach
+/// of `pushes` whose settled island (of at least [`LocalPhysics::min_island`] parts) also holds a
+/// body in reach: that island would wake whole when the trial touches it, and this is what it is
+/// cut to. Islands wholly out of reach are left
+/// alone (asleep, they stay put until touched), and so is every island wholly in reach, so a
+/// trial whose woken islands lie in reach runs on the same bodies as in the whole scene. A body
+/// shared by several organs (a fruit riding on its peduncle) is in reach when any of them is.
+/// Returns how many bodies were frozen.
+pub fn freeze_out_of_reach(
+    sim: &SimScene,
+    world: &mut World,
+    pushes: &[(u32, &PushPlan)],
+    opts: &LocalPhysics,
+) -> usize {
+    let local = organs_in_reach(sim, pushes, opts.margin);
+    let mut size: HashMap<usize, usize> = HashMap::new();
+    for &i in &sim.body_island {
+        *size.entry(i).or_default() += 1;
+    }
+    let mut in_reach: HashSet<RigidBodyHandle> = HashSet::new();
+    let mut woken: HashSet<usize> = HashSet::new();
+    for (organ, parts) in sim.organ_parts.iter().enumerate() {
+        if local[organ] {
+            for &p in parts {
+                in_reach.insert(sim.parts[p].body);
+                let island = sim.body_island[p];
+                if size[&island] >= opts.min_island {
+                    woken.insert(island);
+                }
+            }
+        }
+    }
+    let mut frozen = 0;
+    for (p, part) in sim.parts.iter().enumerate() {
+        if in_reach.contains(&part.body) || !woken.contains(&sim.body_island[p]) {
+            continue;
+        }
+        if let Some(b) = world.bodies.get_mut(part.body)
+            && b.is_dynamic()
+        {
+            b.set_body_type(RigidBodyType::Fixed, false);
+            frozen += 1;
+        }
+    }
+    frozen
+}
