@@ -1,6 +1,6 @@
-//! Local physics (src/sim/local.rs): a trial world freezes only bodies out of reach of its pushes
-//! in islands the trial wakes, keeps every handle valid, and on the default canopy gives the
-//! whole-scene trials bit for bit.
+//! Local physics (src/sim/local.rs): a trial world freezes the bodies out of reach of its pushes
+//! (when it reaches a large settled island), keeps every handle valid, and on the default canopy
+//! gives the whole-scene trials bit for bit.
 
 mod common;
 
@@ -41,7 +41,7 @@ fn a_trial_world_keeps_every_handle_and_freezes_only_out_of_reach_bodies_at_thei
         ..PhysicsOptions::default()
     };
     let sim = SimScene::build(&loaded.scene, &robot, &opts).unwrap();
-    // Pushes of every leaf that shares its settled island with another organ, along +x.
+    // A push of every leaf, along +x beside it (every island is cut: `min_island` 0).
     let leaves: Vec<u32> = loaded
         .scene
         .organs
@@ -64,12 +64,12 @@ fn a_trial_world_keeps_every_handle_and_freezes_only_out_of_reach_bodies_at_thei
         let reach = organs_in_reach(&sim, &[(leaf, &plan)], 0.0);
         assert!(reach[leaf as usize]);
         let world = sim.trial_world(&[(leaf, &plan)]);
-        let woken: std::collections::HashSet<usize> = sim
+        let in_reach: std::collections::HashSet<_> = sim
             .organ_parts
             .iter()
             .enumerate()
             .filter(|(o, _)| reach[*o])
-            .flat_map(|(_, ps)| ps.iter().map(|&p| sim.body_island[p]))
+            .flat_map(|(_, ps)| ps.iter().map(|&p| sim.parts[p].body))
             .collect();
         for (o, parts) in sim.organ_parts.iter().enumerate() {
             for &p in parts {
@@ -81,9 +81,11 @@ fn a_trial_world_keeps_every_handle_and_freezes_only_out_of_reach_bodies_at_thei
                 if reach[o] {
                     assert_eq!(settled.is_dynamic(), trial.is_dynamic(), "organ {o} is in reach");
                 }
-                if frozen {
-                    assert!(woken.contains(&sim.body_island[p]), "organ {o}: frozen outside every woken island");
-                }
+                assert_eq!(
+                    frozen,
+                    !in_reach.contains(&h) && settled.is_dynamic(),
+                    "organ {o}: frozen iff out of reach"
+                );
             }
         }
         let whole = SimScene { local: LocalPhysics::whole_scene(), ..sim.clone() };

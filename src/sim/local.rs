@@ -4,15 +4,14 @@
 //! The settled world is asleep, and a push wakes what the finger touches. Rapier then wakes the
 //! whole island of the touched body ([`settled_islands`]: bodies linked by joints and touching
 //! contacts), and in a dense canopy leaves touch leaves across plants, so one push would step
-//! most of the row. [`freeze_out_of_reach`] turns every body of such an island that lies out of
-//! reach of the trial into a fixed body at its settled pose (the pose a sleeping body keeps until
+//! most of the row. When the trial reaches such a large island, [`freeze_out_of_reach`] turns
+//! every body out of reach of the trial into a fixed body at its settled pose (the pose a sleeping body keeps until
 //! it is woken), so the island the finger wakes ends where the reach ends. Bodies are frozen, not
 //! removed: every handle of [`SimScene::parts`] stays valid in the trial world, and a frozen body
-//! still supports what rests on it, as the sleeping body did. Where every island a trial wakes
-//! lies in reach (the usual case in the default canopy), nothing is frozen and the trial is the
-//! whole-scene trial, bit for bit; so is every trial whose woken islands are smaller than
-//! [`LocalPhysics::min_island`] (the default canopy's islands are), since freezing bodies costs
-//! more than a small island's steps save (measured: `sgdor bench push --whole-scene`).
+//! still supports what rests on it, as the sleeping body did. A trial that reaches no island of
+//! [`LocalPhysics::min_island`] parts or more (the default canopy's islands are smaller) freezes
+//! nothing and is the whole-scene trial, bit for bit: freezing costs more than a small island's
+//! steps save (measured: `sgdor bench push --whole-scene`).
 //!
 //! **Reach** of one push: the box around the pushed leaf's settled geometry and every pose of the
 //! robot's colliders along the plan's waypoints (start → end of approach → end of sweep, sampled
@@ -138,13 +137,14 @@ pub fn settled_islands(sim: &SimScene) -> Vec<usize> {
 }
 
 /// Makes fixed, in `world` (a clone of the settled world), every dynamic organ body out of reach
-/// of `pushes` whose settled island (of at least [`LocalPhysics::min_island`] parts) also holds a
-/// body in reach: that island would wake whole when the trial touches it, and this is what it is
-/// cut to. Islands wholly out of reach are left
-/// alone (asleep, they stay put until touched), and so is every island wholly in reach, so a
-/// trial whose woken islands lie in reach runs on the same bodies as in the whole scene. A body
-/// shared by several organs (a fruit riding on its peduncle) is in reach when any of them is.
-/// Returns how many bodies were frozen.
+/// of `pushes`, when a body in reach belongs to a settled island of at least
+/// [`LocalPhysics::min_island`] parts: that island would wake whole when the trial touches it,
+/// and this cuts it to the reach. Every body out of reach is frozen, not only that island's: a
+/// body turned fixed wakes the sleeping bodies it touches, so freezing a cut island's bodies
+/// alone wakes the neighbouring islands whole (measured: no faster than the whole scene). When
+/// every island in reach is smaller, nothing is frozen and the trial is the whole-scene trial.
+/// A body shared by several organs (a fruit riding on its peduncle) is in reach when any of them
+/// is. Returns how many bodies were frozen.
 pub fn freeze_out_of_reach(
     sim: &SimScene,
     world: &mut World,
@@ -157,21 +157,22 @@ pub fn freeze_out_of_reach(
         *size.entry(i).or_default() += 1;
     }
     let mut in_reach: HashSet<RigidBodyHandle> = HashSet::new();
-    let mut woken: HashSet<usize> = HashSet::new();
+    let mut cut = false;
     for (organ, parts) in sim.organ_parts.iter().enumerate() {
         if local[organ] {
             for &p in parts {
                 in_reach.insert(sim.parts[p].body);
-                let island = sim.body_island[p];
-                if size[&island] >= opts.min_island {
-                    woken.insert(island);
-                }
+                cut |= sim.world.bodies.get(sim.parts[p].body).is_some_and(|b| b.is_dynamic())
+                    && size[&sim.body_island[p]] >= opts.min_island;
             }
         }
     }
+    if !cut {
+        return 0;
+    }
     let mut frozen = 0;
-    for (p, part) in sim.parts.iter().enumerate() {
-        if in_reach.contains(&part.body) || !woken.contains(&sim.body_island[p]) {
+    for part in &sim.parts {
+        if in_reach.contains(&part.body) {
             continue;
         }
         if let Some(b) = world.bodies.get_mut(part.body)
