@@ -17,6 +17,7 @@ fn local_trials_are_the_whole_scene_trials_bit_for_bit_on_default_scenes() {
     let mut opts = PushOptions::new(ds, vec!["oracle-exclusive".into()]);
     opts.queries_per_scene = Some(6);
     opts.progress = false;
+    opts.physics.local = LocalPhysics::on();
     let local = run_push(&opts).unwrap();
     opts.physics.local = LocalPhysics::whole_scene();
     let whole = run_push(&opts).unwrap();

@@ -36,12 +36,13 @@ pub enum BenchCommand {
         /// Generator preset of the scenes: default or greenhouse.
         #[arg(long, default_value = "default", value_parser = super::dataset::generator_preset())]
         preset: String,
-        /// Rapier's trial worlds simulate the whole scene instead of what the pushes can reach.
-        #[arg(long, conflicts_with = "whole_scene")]
-        no_local: bool,
-        /// Also run Rapier's chains on whole-scene trial worlds (the scenes prepared again) and
-        /// print how far their gains lie from the local run's.
+        /// Rapier's trial worlds simulate only what the pushes can reach (local physics, off by
+        /// default as in `sgdor push`; docs/design.md#local-physics).
         #[arg(long)]
+        local_physics: bool,
+        /// With --local-physics: also run Rapier's chains on whole-scene trial worlds (the scenes
+        /// prepared again) and print how far their gains lie from the local run's.
+        #[arg(long, requires = "local_physics")]
         whole_scene: bool,
         /// Local physics: how far beyond the finger path and the pushed leaf an organ is still
         /// simulated, metres.
@@ -133,7 +134,7 @@ impl BenchCommand {
                 models,
                 mujoco_finger,
                 preset,
-                no_local,
+                local_physics,
                 whole_scene,
                 reach_margin,
                 min_island,
@@ -147,7 +148,7 @@ impl BenchCommand {
                     models: models_or_all(&models)?,
                     finger: mujoco_finger,
                     preset: super::dataset::parse_preset(&preset)?,
-                    local: sgdor::sim::local::LocalPhysics { enabled: !no_local, margin: reach_margin, min_island },
+                    local: sgdor::sim::local::LocalPhysics { enabled: local_physics, margin: reach_margin, min_island },
                     whole_scene,
                     ..bench::push::PushBenchOptions::new(scenes, queries, seed)
                 };

@@ -75,6 +75,11 @@ pub struct TrialArgs {
     /// kinematic finger).
     #[arg(long, default_value = "mocap", value_parser = finger_drive())]
     mujoco_finger: FingerDrive,
+    /// Rapier chains: simulate only what a push can reach once it reaches a large settled island
+    /// (bodies out of reach frozen; off by default: on greenhouse scenes a few gains differ from
+    /// the whole scene's, docs/design.md#local-physics).
+    #[arg(long)]
+    local_physics: bool,
 }
 
 /// [`one_of`] over MuJoCo's finger drives.
@@ -115,6 +120,9 @@ impl TrialArgs {
             hold: self.hold,
             ..PushParams::default()
         };
+        if self.local_physics {
+            o.physics.local = sgdor::sim::local::LocalPhysics::on();
+        }
         check_finger(self.mujoco_finger)?;
         #[cfg(feature = "mujoco")]
         {

@@ -51,13 +51,22 @@ pub struct LocalPhysics {
     pub min_island: usize,
 }
 
+/// Off by default: on greenhouse scenes a cut island's trials are not the whole-scene trials
+/// (1 gain in 20 differed by 3e-3 on seed 7) and were only about 1.6× faster on a loaded machine,
+/// so the whole scene stays the reference until local physics is shown equal
+/// (docs/design.md#local-physics). [`Self::on`] turns it on with the default reach.
 impl Default for LocalPhysics {
     fn default() -> Self {
-        Self { enabled: true, margin: DEFAULT_MARGIN, min_island: DEFAULT_MIN_ISLAND }
+        Self { enabled: false, margin: DEFAULT_MARGIN, min_island: DEFAULT_MIN_ISLAND }
     }
 }
 
 impl LocalPhysics {
+    /// Local trial worlds with the default reach margin and island size.
+    pub fn on() -> Self {
+        Self { enabled: true, ..Self::default() }
+    }
+
     /// The whole settled world in every trial (no freezing).
     pub fn whole_scene() -> Self {
         Self { enabled: false, ..Self::default() }
