@@ -622,10 +622,7 @@ pub fn execute_primitive(
     leaf: u32,
     fruit: u32,
 ) -> PushRun {
-    match params.primitive {
-        Primitive::Sweep => execute(sim, robot, plan, params, leaf),
-        Primitive::Hold => execute_hold(sim, renderer, robot, plan, params, leaf, fruit),
-    }
+    push_on(sim, renderer, robot, sim.trial_world(&[(leaf, plan)]), plan, params, leaf, fruit)
 }
 
 /// Runs `plan` with `params.primitive` on `world` ([`sweep_on`] or [`hold_on`]): one push of a
