@@ -52,8 +52,8 @@ pub struct LocalPhysics {
 }
 
 /// Off by default: on greenhouse scenes a cut island's trials are not the whole-scene trials
-/// (1 gain in 20 differed by 3e-3 on seed 7) and were only about 1.6× faster on a loaded machine,
-/// so the whole scene stays the reference until local physics is shown equal
+/// (1 gain in 20 differed by 4.8e-3 on seed 7; 4.5× faster on the idle machine), so the whole
+/// scene stays the reference until local physics is shown equal
 /// (docs/design.md#local-physics). [`Self::on`] turns it on with the default reach.
 impl Default for LocalPhysics {
     fn default() -> Self {
