@@ -65,7 +65,9 @@ fn push_from(
 /// Runs every pick sequence of `sequences` (candidate indices, at most 3 each) cumulatively, each
 /// shared prefix once, and the sim-oracle's greedy sequence starting from `greedy_first` (its
 /// best single push). Costs one push per distinct prefix, plus (C − 1) + (C − 2) pushes for the
-/// greedy steps 2 and 3 over the C pushed candidates (step 1 reuses the single-push trials).
+/// greedy steps 2 and 3 over the C pushed candidates (the greedy first pick is chosen from the
+/// single-push trials' gains, but the pushes of length-1 prefixes are run again here: the
+/// single-push trials do not keep their worlds).
 ///
 /// Every sequence starts from one trial world made for all the query's planned pushes
 /// ([`crate::sim::physics::SimScene::trial_world`], in candidate order): the union of what any
