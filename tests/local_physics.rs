@@ -61,6 +61,7 @@ fn a_trial_world_keeps_every_handle_and_freezes_only_out_of_reach_bodies_at_thei
             rotation: Rotation::IDENTITY,
             sweep: Vec3::X,
             d: Vec3::NEG_Y,
+            pivot: at,
         };
         let reach = organs_in_reach(&sim, &[(leaf, &plan)], 0.0);
         assert!(reach[leaf as usize]);

@@ -2,20 +2,12 @@
 //! scores as the complete cloud, a split leaf maps back to its organ, training on observations,
 //! a missing observation is a one-line error, and a sweep with `[observe]`.
 
-use sgdor::cloud::PointCloud;
-use sgdor::cloud::ply::cloud_to_ply_bytes;
 use sgdor::dataset::scene_file::read_labels;
 use sgdor::dataset::{
     GenerateOptions, GeneratorConfig, ObservedScene, SplitChoice, generate_dataset, load_scene, scene_dir_name,
 };
-use sgdor::graph::nodes::{ground_truth_class, instance_indices, nodes_from_cloud};
-use sgdor::observe::camera::{CameraPreset, CameraSet};
-use sgdor::observe::run::{
-    MAPPING_FORMAT, OBSERVATION_FORMAT, ObservationMapping, ObservationSummary, ObserveOptions, ObserveSettings,
-    SUMMARY_FORMAT, observation_dir, observe_dataset,
-};
-use sgdor::observe::segment::{InstanceRecord, Segmentation};
-use sgdor::observe::views::{AisleParams, ViewSet};
+use sgdor::graph::nodes::{ground_truth_class, nodes_from_cloud};
+use sgdor::observe::run::{ObserveOptions, observation_dir, observe_dataset};
 use sgdor::observe::{NoiseConfig, observe_dataset_with};
 use sgdor::occlusion::{K, LabelVariant};
 use sgdor::plant::config::CountSpan;
@@ -24,7 +16,7 @@ use sgdor::rank::{Ranker, SceneInput, baseline::NearestRanker};
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::sgdor;
+use common::{sgdor, without, write_observation};
 
 /// One row of two stems: small scenes an observation can see completely.
 fn small_rows() -> GeneratorConfig {
@@ -67,58 +59,6 @@ fn observe(dir: &Path, name: &str, views: &str, camera: &str, segmentation: &str
         split: sgdor::dataset::SplitChoice::All,
         progress: false,
     }
-}
-
-/// Writes observation `name` of a scene folder by hand: `cloud` as the observed cloud, each
-/// instance mapped to `organ_of(instance)`.
-fn write_observation(scene_dir: &Path, name: &str, cloud: &PointCloud, organ_of: &dyn Fn(u32) -> u32) {
-    let dir = observation_dir(scene_dir, name);
-    std::fs::create_dir_all(&dir).unwrap();
-    let settings = ObserveSettings {
-        format: OBSERVATION_FORMAT.to_string(),
-        camera: CameraPreset::D405,
-        views: ViewSet { aisle: Some(AisleParams::default()), ..ViewSet::default() },
-        noise: NoiseConfig::default(),
-        segmentation: Segmentation::Gt,
-        voxel_size: 0.004,
-        images: false,
-    };
-    let instances = instance_indices(cloud)
-        .into_iter()
-        .map(|(i, idx)| InstanceRecord {
-            instance: i,
-            organ: organ_of(i),
-            class: cloud.class[idx[0]],
-            points: idx.len() as u32,
-            organs: vec![[organ_of(i), idx.len() as u32]],
-        })
-        .collect();
-    let mapping = ObservationMapping {
-        format: MAPPING_FORMAT.to_string(),
-        segmentation: "gt".into(),
-        instances,
-        organs: Vec::new(),
-    };
-    std::fs::write(dir.join("settings.json"), serde_json::to_vec(&settings).unwrap()).unwrap();
-    std::fs::write(dir.join("cameras.json"), serde_json::to_vec(&CameraSet::new(&[])).unwrap()).unwrap();
-    std::fs::write(dir.join("mapping.json"), serde_json::to_vec(&mapping).unwrap()).unwrap();
-    std::fs::write(dir.join("cloud.ply"), cloud_to_ply_bytes(cloud).unwrap()).unwrap();
-    let done = ObservationSummary { format: SUMMARY_FORMAT.to_string(), ..Default::default() };
-    std::fs::write(dir.join("done.json"), serde_json::to_vec(&done).unwrap()).unwrap();
-}
-
-/// The cloud without the points of `organ`.
-fn without(cloud: &PointCloud, organ: u32) -> PointCloud {
-    let mut out = PointCloud::default();
-    for i in 0..cloud.len() {
-        if cloud.instance[i] != organ {
-            out.points.push(cloud.points[i]);
-            out.instance.push(cloud.instance[i]);
-            out.class.push(cloud.class[i]);
-            out.shoot.push(cloud.shoot[i]);
-        }
-    }
-    out
 }
 
 /// The shipped checkpoint as a ranker name, where this build has the network.

@@ -80,6 +80,12 @@ pub struct TrialArgs {
     /// the whole scene's, docs/design.md#local-physics).
     #[arg(long)]
     local_physics: bool,
+    /// Observation the rankers see and the pushes are planned on (scenes/NNNNN/observed/NAME/,
+    /// made by `sgdor observe`; default: the complete clouds). Fruits it does not show are no
+    /// queries; unobserved leaves rank last and are not pushed. The trials run on the ground-truth
+    /// scene.
+    #[arg(long)]
+    observation: Option<String>,
 }
 
 /// [`one_of`] over MuJoCo's finger drives.
@@ -128,6 +134,7 @@ impl TrialArgs {
         {
             o.engines.mujoco.finger = self.mujoco_finger;
         }
+        o.observation = sgdor::dataset::observation_choice(self.observation.clone());
         o.progress = true;
         Ok(o)
     }

@@ -30,6 +30,7 @@ use super::model::TrialRun;
 use super::physics::{DT, SimScene, World};
 use super::robot::{Mount, Robot};
 use crate::error::{Setting, SettingError};
+use crate::occlusion::zbuffer::DirectionView;
 use parry3d::math::{Pose, Rotation, Vec3};
 use rapier3d::prelude::*;
 
@@ -214,6 +215,26 @@ pub struct PushPlan {
     pub sweep: Vec3,
     /// View direction d_k.
     pub d: Vec3,
+    /// The hinge the hold primitive's arc turns about, world: the leaf's stem socket as the
+    /// planner knows it ([`PlanGeometry::socket`]), or the approach end when it does not.
+    pub pivot: Vec3,
+}
+
+/// What a push is planned from: the fruit's view along d_k with its occluders, the pushed leaf's
+/// and the fruit's points, and where the leaf joins its stem. [`plan_push`] takes them from the
+/// complete settled scene; `sgdor push --observation` from an observed cloud (the robot plans
+/// on what its cameras saw, docs/design.md#what-consumers-see).
+#[derive(Clone, Copy, Debug)]
+pub struct PlanGeometry<'a> {
+    /// The fruit's pixels along d_k and their occluders (pixel = voxel size).
+    pub view: &'a DirectionView,
+    /// The pushed leaf's points, world.
+    pub leaf_points: &'a [Vec3],
+    /// The fruit's points, world.
+    pub fruit_points: &'a [Vec3],
+    /// The leaf's stem socket (its hinge), world; `None` when unknown (the sweep then points
+    /// straight away from the fruit centre and the hold moves straight, not on an arc).
+    pub socket: Option<Vec3>,
 }
 
 /// What happened during a push.
@@ -285,10 +306,34 @@ pub fn plan_push(
     robot: &Robot,
     params: &PushParams,
 ) -> Option<PushPlan> {
-    let s = renderer.params.voxel_size;
+    let geometry = PlanGeometry {
+        view: &before.view,
+        leaf_points: renderer.points_of(leaf),
+        fruit_points: renderer.points_of(fruit),
+        socket: renderer.scene.organs.get(leaf as usize).map(|o| o.socket),
+    };
+    plan_push_on(&geometry, renderer.params.voxel_size, d, leaf, robot, params)
+}
+
+/// Plans a push of `leaf` seen along `d` from `geometry` (pixel size `s`, metres); `None` if the
+/// leaf covers no pixel of the fruit in `geometry.view` or either has no points.
+pub fn plan_push_on(
+    geometry: &PlanGeometry<'_>,
+    s: f32,
+    d: Vec3,
+    leaf: u32,
+    robot: &Robot,
+    params: &PushParams,
+) -> Option<PushPlan> {
     let (u, v) = crate::occlusion::view::view_basis(d);
-    let view = &before.view;
-    let covered = before.pixels_of(leaf);
+    let view = geometry.view;
+    let covered: Vec<usize> = view
+        .pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.as_ref().is_some_and(|o| o.contains(&leaf)))
+        .map(|(i, _)| i)
+        .collect();
     if covered.is_empty() {
         return None;
     }
@@ -304,8 +349,7 @@ pub fn plan_push(
         cv += b;
     }
     let (cu, cv) = (cu / covered.len() as f32, cv / covered.len() as f32);
-    let leaf_pts = renderer.points_of(leaf);
-    let fruit_pts = renderer.points_of(fruit);
+    let (leaf_pts, fruit_pts) = (geometry.leaf_points, geometry.fruit_points);
     if leaf_pts.is_empty() || fruit_pts.is_empty() {
         return None;
     }
@@ -318,7 +362,7 @@ pub fn plan_push(
     })?;
     let fc = fruit_pts.iter().copied().sum::<Vec3>() / fruit_pts.len() as f32;
     let (fu, fv) = uv(fc);
-    let dir = sweep_direction(renderer, leaf, (cu, cv), (fu, fv), uv);
+    let dir = sweep_direction(geometry.socket.map(uv), (cu, cv), (fu, fv));
     // The leaf's footprint, at pixel resolution with the splat radius.
     let mut foot = std::collections::HashSet::new();
     for p in leaf_pts {
@@ -385,6 +429,7 @@ pub fn plan_push(
         rotation,
         sweep: (u * dir.0 + v * dir.1).normalize(),
         d,
+        pivot: geometry.socket.unwrap_or(approach_end),
     })
 }
 
@@ -392,16 +437,10 @@ pub fn plan_push(
 /// about its stem socket (perpendicular to the socket → P line), on the side away from the
 /// fruit's centre; straight away from the centre when the socket is within 1 cm of P in view
 /// (looking along the leaf); the view basis u when P sits on the centre.
-fn sweep_direction(
-    renderer: &Renderer,
-    leaf: u32,
-    p: (f32, f32),
-    c: (f32, f32),
-    uv: impl Fn(Vec3) -> (f32, f32),
-) -> (f32, f32) {
+fn sweep_direction(socket: Option<(f32, f32)>, p: (f32, f32), c: (f32, f32)) -> (f32, f32) {
     let norm = |x: (f32, f32)| (x.0 * x.0 + x.1 * x.1).sqrt();
     let away = (p.0 - c.0, p.1 - c.1);
-    let socket = renderer.scene.organs.get(leaf as usize).map(|o| uv(o.socket)).unwrap_or(p);
+    let socket = socket.unwrap_or(p);
     let r = (p.0 - socket.0, p.1 - socket.1);
     let dir = if norm(r) >= 0.01 {
         let n = (-r.1 / norm(r), r.0 / norm(r));
@@ -729,10 +768,10 @@ struct HoldPath {
 }
 
 impl HoldPath {
-    fn new(sim: &SimScene, plan: &PushPlan, params: &PushParams, leaf: u32) -> Self {
+    fn new(plan: &PushPlan, params: &PushParams) -> Self {
         let start = plan.waypoints[1];
         let d = plan.d.normalize();
-        let socket = sim.scene.organs.get(leaf as usize).map(|o| o.socket).unwrap_or(start);
+        let socket = plan.pivot;
         let rel = start - socket;
         let r0 = rel - d * rel.dot(d);
         let rho = r0.length();
@@ -824,7 +863,7 @@ pub fn hold_on(
     let approach = FingerPath::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed)], 0.0);
     let approach_steps = approach.steps(DT);
     let control_every = ((1.0 / CONTROL_HZ) / DT).round().max(1.0) as usize;
-    let mut path = HoldPath::new(sim, plan, params, leaf);
+    let mut path = HoldPath::new(plan, params);
     let mut pipeline = PhysicsPipeline::new();
     let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
     let (mut leaf_impulse, mut other_impulse) = (0.0f32, 0.0f32);

@@ -314,7 +314,9 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
     write_atomic(&dir.join("eval.csv"), &eval_w.finish()?)?;
     write_atomic(&dir.join("eval_queries.csv"), &q_w.finish()?)?;
     if s.push.enabled {
-        let opts = s.push.options(ds.clone(), s.rankers.clone(), variants[0], s.robot.as_ref().map(PathBuf::from));
+        let mut opts = s.push.options(ds.clone(), s.rankers.clone(), variants[0], s.robot.as_ref().map(PathBuf::from));
+        // The pushes are planned on what the rankers see.
+        opts.observation = observation.clone();
         let p = run_push(&opts).with_context(|| format!("cell {}: push benchmark", cell.index))?;
         write_atomic(&dir.join("trials.csv"), &trials_csv(&p.trials)?)?;
         write_atomic(&dir.join("queries.csv"), &queries_csv(&p.queries)?)?;

@@ -2,8 +2,19 @@
 #![allow(dead_code)]
 
 use parry3d::math::Vec3;
+use sgdor::cloud::PointCloud;
+use sgdor::cloud::ply::cloud_to_ply_bytes;
 use sgdor::cloud::{CloudConfig, sample_scene};
 use sgdor::dataset::{GenerateOptions, generate_dataset};
+use sgdor::graph::nodes::instance_indices;
+use sgdor::observe::NoiseConfig;
+use sgdor::observe::camera::{CameraPreset, CameraSet};
+use sgdor::observe::run::{
+    MAPPING_FORMAT, OBSERVATION_FORMAT, ObservationMapping, ObservationSummary, ObserveSettings, SUMMARY_FORMAT,
+    observation_dir,
+};
+use sgdor::observe::segment::{InstanceRecord, Segmentation};
+use sgdor::observe::views::{AisleParams, ViewSet};
 use sgdor::occlusion::{LabelParams, label_zbuffer};
 use sgdor::plant::builders::{self, FruitShapeParams, LeafShapeParams};
 use sgdor::plant::{BladeShape, FruitShape, Organ, OrganClass, OrganParams, PlacementStats, Scene};
@@ -196,4 +207,56 @@ impl OneLeafCase {
             self.renderer.render_posed(&self.sim, &run.posed, ONE_LEAF_FRUIT, self.d, Some(run.robot_pose)).unwrap();
         self.before.union() - after.union()
     }
+}
+
+/// Writes observation `name` of a scene folder by hand: `cloud` as the observed cloud, each
+/// instance mapped to `organ_of(instance)`.
+pub fn write_observation(scene_dir: &Path, name: &str, cloud: &PointCloud, organ_of: &dyn Fn(u32) -> u32) {
+    let dir = observation_dir(scene_dir, name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let settings = ObserveSettings {
+        format: OBSERVATION_FORMAT.to_string(),
+        camera: CameraPreset::D405,
+        views: ViewSet { aisle: Some(AisleParams::default()), ..ViewSet::default() },
+        noise: NoiseConfig::default(),
+        segmentation: Segmentation::Gt,
+        voxel_size: 0.004,
+        images: false,
+    };
+    let instances = instance_indices(cloud)
+        .into_iter()
+        .map(|(i, idx)| InstanceRecord {
+            instance: i,
+            organ: organ_of(i),
+            class: cloud.class[idx[0]],
+            points: idx.len() as u32,
+            organs: vec![[organ_of(i), idx.len() as u32]],
+        })
+        .collect();
+    let mapping = ObservationMapping {
+        format: MAPPING_FORMAT.to_string(),
+        segmentation: "gt".into(),
+        instances,
+        organs: Vec::new(),
+    };
+    std::fs::write(dir.join("settings.json"), serde_json::to_vec(&settings).unwrap()).unwrap();
+    std::fs::write(dir.join("cameras.json"), serde_json::to_vec(&CameraSet::new(&[])).unwrap()).unwrap();
+    std::fs::write(dir.join("mapping.json"), serde_json::to_vec(&mapping).unwrap()).unwrap();
+    std::fs::write(dir.join("cloud.ply"), cloud_to_ply_bytes(cloud).unwrap()).unwrap();
+    let done = ObservationSummary { format: SUMMARY_FORMAT.to_string(), ..Default::default() };
+    std::fs::write(dir.join("done.json"), serde_json::to_vec(&done).unwrap()).unwrap();
+}
+
+/// The cloud without the points of `organ`.
+pub fn without(cloud: &PointCloud, organ: u32) -> PointCloud {
+    let mut out = PointCloud::default();
+    for i in 0..cloud.len() {
+        if cloud.instance[i] != organ {
+            out.points.push(cloud.points[i]);
+            out.instance.push(cloud.instance[i]);
+            out.class.push(cloud.class[i]);
+            out.shoot.push(cloud.shoot[i]);
+        }
+    }
+    out
 }

@@ -87,6 +87,9 @@ pub struct PushOptions {
     /// Engine settings (soft leaves: softness, calibration, which leaves near the fruit are
     /// soft; MuJoCo: time step, finger drive, settling).
     pub engines: EngineOptions,
+    /// The observation the rankers see and the pushes are planned on
+    /// (`scenes/NNNNN/observed/NAME/`); `None`: the complete clouds.
+    pub observation: Option<String>,
     /// Show progress bars.
     pub progress: bool,
 }
@@ -108,6 +111,7 @@ impl PushOptions {
             physics: PhysicsOptions::default(),
             model: PhysicsModel::default(),
             engines: EngineOptions::default(),
+            observation: None,
             progress: false,
         }
     }
@@ -146,6 +150,15 @@ impl Prepared {
     pub fn trial_count(&self) -> usize {
         self.jobs.len()
     }
+
+    /// Every planned single push, in trial order: (scene, fruit, direction, leaf, plan).
+    pub fn plans(&self) -> impl Iterator<Item = (u32, u32, usize, u32, &crate::sim::push::PushPlan)> + '_ {
+        self.jobs.iter().map(|&(wi, qi, pi)| {
+            let (w, q) = (&self.works[wi], &self.works[wi].queries[qi]);
+            let (ci, plan) = &q.plans[pi];
+            (w.index, q.fruit, q.k, q.candidates[*ci].leaf, plan)
+        })
+    }
 }
 
 /// Runs the benchmark with `opts.model`. Nothing is written.
@@ -180,6 +193,9 @@ pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> 
     }
     if scenes.is_empty() {
         bail!("{}: no scenes to push in (split {:?})", opts.dir.display(), opts.split);
+    }
+    if let Some(name) = &opts.observation {
+        crate::dataset::check_observations(&opts.dir, &scenes, name)?;
     }
     let cloud_cfg = manifest.config.cloud.clone();
     let t0 = std::time::Instant::now();
