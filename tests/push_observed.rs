@@ -151,3 +151,31 @@ fn an_unknown_observation_is_one_line_and_writes_nothing() {
     assert!(e.contains("nosuch") && e.contains("00000"), "{e}");
     assert!(!out.exists());
 }
+
+#[test]
+fn queries_of_pushes_the_complete_scene_on_the_queries_of_an_observation() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = dataset(t.path(), 1, 12);
+    let sd = ds.join("scenes").join(scene_dir_name(0));
+    let loaded = load_scene(&sd).unwrap();
+    let queried = |o: &PushOptions| -> Vec<(u32, u32, usize)> {
+        let out = run_model(o, &prepare(o, &[PhysicsModel::default()]).unwrap(), PhysicsModel::default()).unwrap();
+        let mut q: Vec<_> =
+            out.queries.iter().filter(|q| q.ranker == "silhouette").map(|q| (q.scene, q.fruit, q.direction)).collect();
+        q.sort_unstable();
+        q
+    };
+    let all = options(&ds, None);
+    let complete = queried(&all);
+    // The observation misses the fruit of the first query.
+    let fruit = complete[0].1;
+    write_observation(&sd, "nofruit", &without(&loaded.cloud, fruit), &|i| i);
+    let mut seen = all.clone();
+    seen.observation = Some("nofruit".into());
+    let mut same = all.clone();
+    same.queries_of = Some("nofruit".into());
+    let (on_seen, on_same) = (queried(&seen), queried(&same));
+    assert!(!on_seen.is_empty());
+    assert!(on_seen.iter().all(|q| q.1 != fruit), "{on_seen:?}");
+    assert_eq!(on_same, on_seen, "the complete scene pushed on the observation's queries");
+}

@@ -84,8 +84,12 @@ pub struct TrialArgs {
     /// made by `sgdor observe`; default: the complete clouds). Fruits it does not show are no
     /// queries; unobserved leaves rank last and are not pushed. The trials run on the ground-truth
     /// scene.
-    #[arg(long)]
+    #[arg(long, value_name = "NAME")]
     observation: Option<String>,
+    /// Push only the queries of the fruits observation NAME shows, whatever the rankers see
+    /// (e.g. the complete clouds on the queries of `--observation aisle`).
+    #[arg(long, value_name = "NAME")]
+    queries_of: Option<String>,
 }
 
 /// [`one_of`] over MuJoCo's finger drives.
@@ -135,6 +139,7 @@ impl TrialArgs {
             o.engines.mujoco.finger = self.mujoco_finger;
         }
         o.observation = sgdor::dataset::observation_choice(self.observation.clone());
+        o.queries_of = sgdor::dataset::observation_choice(self.queries_of.clone());
         o.progress = true;
         Ok(o)
     }

@@ -90,6 +90,9 @@ pub struct PushOptions {
     /// The observation the rankers see and the pushes are planned on
     /// (`scenes/NNNNN/observed/NAME/`); `None`: the complete clouds.
     pub observation: Option<String>,
+    /// Push only the queries of the fruits this observation shows (`--queries-of`), whatever
+    /// the rankers see: the complete clouds and an observation compared on the same queries.
+    pub queries_of: Option<String>,
     /// Show progress bars.
     pub progress: bool,
 }
@@ -112,6 +115,7 @@ impl PushOptions {
             model: PhysicsModel::default(),
             engines: EngineOptions::default(),
             observation: None,
+            queries_of: None,
             progress: false,
         }
     }
@@ -194,7 +198,7 @@ pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> 
     if scenes.is_empty() {
         bail!("{}: no scenes to push in (split {:?})", opts.dir.display(), opts.split);
     }
-    if let Some(name) = &opts.observation {
+    for name in opts.observation.iter().chain(&opts.queries_of) {
         crate::dataset::check_observations(&opts.dir, &scenes, name)?;
     }
     let cloud_cfg = manifest.config.cloud.clone();

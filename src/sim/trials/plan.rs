@@ -69,7 +69,11 @@ pub(super) fn prepare_scene(
 ) -> Result<SceneWork> {
     let dir = opts.dir.join("scenes").join(scene_dir_name(index));
     let loaded = load_scene(&dir)?;
-    let labels = read_labels(&dir, &loaded.file, opts.variant)?;
+    let mut labels = read_labels(&dir, &loaded.file, opts.variant)?;
+    if let Some(name) = &opts.queries_of {
+        let other = crate::dataset::ObservedScene::load(&dir, &loaded.cloud, Some(name))?;
+        labels = crate::rank::eval::seen_queries(&labels, &other).0;
+    }
     let ctx = || format!("scene {index}");
     let sim = SimScene::build(&loaded.scene, robot, &opts.physics).with_context(ctx)?;
     let renderer = Renderer::new(&sim, robot, cloud_cfg);
