@@ -6,6 +6,7 @@
 //! * [`eval`]: `sgdor eval`;
 //! * [`observe`]: `sgdor observe`;
 //! * [`push`]: `push`, `compare-backends`;
+//! * [`episode`]: `sgdor episode` (closed-loop episodes);
 //! * [`sweep`]: `sweep`, `merge`, `report`;
 //! * [`model`] (feature `learn`): `train`, `predict`;
 //! * [`bench`]: `bench generate|label|agreement|observe|push|train`.
@@ -16,6 +17,7 @@
 
 mod bench;
 mod dataset;
+mod episode;
 mod eval;
 #[cfg(feature = "learn")]
 mod model;
@@ -62,6 +64,9 @@ enum Command {
     /// Run the same push trials under several physics models (Rapier chains, Rapier soft leaves,
     /// MuJoCo) and write per-trial differences and their summary.
     CompareBackends(push::CompareArgs),
+    /// Closed-loop episodes: observe, rank, push and hold the top leaf not yet pushed, observe
+    /// again, until the fruit is revealed (U < 0.25) or N pushes were made.
+    Episode(episode::EpisodeArgs),
     /// Train SG-DOR on a dataset (writes config.json, model.safetensors, history.csv into OUT).
     #[cfg(feature = "learn")]
     Train(model::TrainArgs),
@@ -103,6 +108,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Merge(a) => a.run(),
         Command::Push(a) => a.run(),
         Command::CompareBackends(a) => a.run(),
+        Command::Episode(a) => a.run(),
         #[cfg(feature = "learn")]
         Command::Train(a) => a.run(),
         #[cfg(feature = "learn")]

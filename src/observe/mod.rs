@@ -14,11 +14,13 @@
 //! * [`segment`]: `gt` and `noisy` instance segmentation, the instance → organ mapping.
 //! * [`images`]: 16-bit depth and instance PNGs.
 //! * [`run`]: one scene's observation and `sgdor observe` over a dataset.
+//! * [`posed`]: observing a scene whose organs moved (closed-loop episodes), the finger masked.
 
 pub mod camera;
 pub mod fuse;
 pub mod images;
 pub mod noise;
+pub mod posed;
 pub mod render;
 pub mod run;
 pub mod segment;

@@ -321,6 +321,16 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         // The cell's paired comparison of its rankers (every pair over their common queries).
         write_atomic(&dir.join("pairs.csv"), &pairs_csv(&p.pairs)?)?;
     }
+    if s.episode.enabled {
+        // Episodes see what the cell's rankers saw: its observation, else the complete clouds.
+        let opts = s.episode.options(ds.clone(), s.rankers.clone(), variants[0], observation.clone(), &s.push);
+        let e = crate::episode::run_episodes(&opts).with_context(|| format!("cell {}: episodes", cell.index))?;
+        let edir = dir.join("episode");
+        crate::episode::write_outputs(&edir, &e)?;
+        if s.episode.pictures {
+            crate::episode::picture::write_strips(&ds, &edir, &e)?;
+        }
+    }
     let marker = serde_json::json!({ "index": cell.index, "axes": axis_label(&cell.axes), "replicate": cell.replicate, "seed": cell.seed });
     write_atomic(&dir.join("cell.json"), serde_json::to_string_pretty(&marker)?.as_bytes())
 }

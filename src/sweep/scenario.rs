@@ -116,6 +116,73 @@ impl PushSettings {
     }
 }
 
+/// Closed-loop episodes in every cell (`[episode]`, [`crate::episode`]): the scenario's
+/// rankers (and `greedy-sim`) observe, push and hold, observe again; push settings from
+/// `[push]`. Off without the section; every key sweepable as `"episode.KEY"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeSettings {
+    /// Run episodes in every cell (on when the section is there).
+    pub enabled: bool,
+    /// Pushes per episode at most.
+    pub max_pushes: usize,
+    /// At most this many queries per scene (evenly spaced over the eligible ones); 0 = all.
+    pub queries_per_scene: usize,
+    /// Queries need a labelled union of at least this.
+    pub min_union: f64,
+    /// Write the per-episode picture strips (`episode/pictures/`).
+    pub pictures: bool,
+}
+
+impl Default for EpisodeSettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_pushes: crate::episode::DEFAULT_MAX_PUSHES,
+            queries_per_scene: 4,
+            min_union: 0.3,
+            pictures: false,
+        }
+    }
+}
+
+impl EpisodeSettings {
+    /// No `[episode]` section: no episodes.
+    pub fn off() -> Self {
+        Self { enabled: false, ..Self::default() }
+    }
+
+    /// Whether episodes are off (then the section is left out of a cell's identity, so
+    /// scenarios without it keep theirs).
+    pub fn is_off(&self) -> bool {
+        !self.enabled
+    }
+
+    /// The episode options for a cell's dataset: its rankers, what they see, the `[push]`
+    /// settings.
+    pub fn options(
+        &self,
+        dir: std::path::PathBuf,
+        rankers: Vec<String>,
+        variant: crate::occlusion::LabelVariant,
+        observation: Option<String>,
+        push: &PushSettings,
+    ) -> crate::episode::EpisodeOptions {
+        let mut o = crate::episode::EpisodeOptions::new(dir, rankers);
+        o.variant = variant;
+        o.observation = observation;
+        o.max_pushes = self.max_pushes;
+        o.queries_per_scene = (self.queries_per_scene > 0).then_some(self.queries_per_scene);
+        o.min_union = self.min_union as f32;
+        o.push.max_push = push.max_push as f32;
+        o.push.max_force = push.max_force as f32;
+        o.push.speed = push.speed as f32;
+        o.push.hold = push.hold as f32;
+        o.keep_states = self.pictures;
+        o
+    }
+}
+
 /// Training a model in every cell (`[train]`): the cell's dataset trains SG-DOR, and the model is
 /// evaluated as the ranker `model:cell` beside the scenario's rankers (not pushed).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -272,6 +339,9 @@ pub struct Scenario {
     /// Per-cell training of SG-DOR.
     #[serde(default)]
     pub train: TrainSettings,
+    /// Per-cell closed-loop episodes (off without the section).
+    #[serde(default = "EpisodeSettings::off", skip_serializing_if = "EpisodeSettings::is_off")]
+    pub episode: EpisodeSettings,
     /// Per-cell observation (absent: rankers and training see the complete clouds).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observe: Option<ObserveSection>,
@@ -460,6 +530,10 @@ impl Scenario {
             crate::sim::PhysicsModel::new(p.backend, p.leaf_model)
                 .and_then(|m| m.check_primitive(p.primitive.unwrap_or(m.default_primitive())))
                 .map_err(keyed)?;
+        }
+        if self.episode.enabled {
+            let o = self.episode.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None, p);
+            o.validate().map_err(|e| anyhow::anyhow!("field `episode`: {e:#}"))?;
         }
         if self.train.epochs == Some(0) {
             bail!("field `train.epochs`: must be at least 1 (leave it out for the preset's)");
