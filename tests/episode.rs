@@ -295,3 +295,46 @@ fn bad_episode_input_gives_one_line_errors() {
         assert!(!out.join("episodes.csv").exists(), "partial output after {a:?}");
     }
 }
+
+#[test]
+fn the_closed_loop_oracle_picks_differently_at_step_two_than_the_settled_ranking() {
+    // oracle-exclusive re-ranks on the labels of the current state: once its first leaf is out of
+    // the way, a leaf that hid the fruit only together with it now hides it alone. Its second
+    // pick then differs from the settled ranking's second in some episodes.
+    let t = tempfile::tempdir().unwrap();
+    let ds = dataset(t.path(), 3, 11);
+    let mut o = sgdor::episode::EpisodeOptions::new(ds.clone(), vec!["oracle-exclusive".into()]);
+    o.queries_per_scene = Some(6);
+    let out = sgdor::episode::run_episodes(&o).unwrap();
+    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
+    let robot = Robot::finger().unwrap();
+    let (mut compared, mut differ) = (0, 0);
+    for index in 0..3u32 {
+        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
+        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
+        let labels =
+            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
+        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
+        let r = Renderer::new(&sim, &robot, &cloud);
+        for e in out.episodes.iter().filter(|e| e.ranker == "oracle-exclusive" && e.scene == index) {
+            let f = labels.fruit(e.fruit).unwrap();
+            let settled = r.render(&sim, &sim.world, e.fruit, e.d, None).unwrap();
+            let l0 = current_labels(&labels, f, e.direction, &sim, &settled);
+            let c = &l0.fruits[0].candidates;
+            let mut order: Vec<usize> = (0..c.len()).collect();
+            order.sort_by(|&a, &b| {
+                c[b].exclusive[e.direction].total_cmp(&c[a].exclusive[e.direction]).then(c[a].leaf.cmp(&c[b].leaf))
+            });
+            assert_eq!(c[order[0]].leaf, e.steps[0].leaf, "step 1 is the settled state's top pick");
+            if e.steps.len() < 2 || e.steps[0].failure.is_some() {
+                continue;
+            }
+            let settled_second = order.iter().map(|&i| c[i].leaf).find(|&l| l != e.steps[0].leaf).unwrap();
+            compared += 1;
+            differ += (settled_second != e.steps[1].leaf) as usize;
+        }
+    }
+    eprintln!("{differ} of {compared} second picks differ from the settled ranking's");
+    assert!(compared > 0, "no episode with a second push");
+    assert!(differ > 0, "the oracle never changed its mind after a push ({compared} episodes compared)");
+}
