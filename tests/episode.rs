@@ -15,7 +15,6 @@ use sgdor::sim::measure::Renderer;
 use sgdor::sim::push::PushParams;
 use sgdor::sim::{PhysicsOptions, Robot, SimScene};
 
-
 mod common;
 use common::{dataset, one_leaf_scene, sgdor, stderr, tree};
 
@@ -163,8 +162,8 @@ fn an_episode_whose_leaves_cannot_be_moved_stops_at_n_with_success_zero() {
     let scene = case.scene(&observer);
     let params = PushParams { max_force: 0.2, ..PushParams::default() };
     let oracle = parse_ranker("oracle-mass").unwrap();
-    let ep = run_episode(&scene, EpisodeQuery { fruit: 2, k }, Picker::Ranker(oracle.as_ref()), &params, 2, false)
-        .unwrap();
+    let ep =
+        run_episode(&scene, EpisodeQuery { fruit: 2, k }, Picker::Ranker(oracle.as_ref()), &params, 2, false).unwrap();
     eprintln!("stiff leaves: {:?} {:?}", ep.steps, ep.stop);
     assert!(!ep.revealed());
     assert!(ep.u_final() >= 0.25);

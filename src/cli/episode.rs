@@ -109,4 +109,3 @@ fn draw_success(out_dir: &Path, out: &sgdor::episode::EpisodeOutput) -> Result<(
     )?;
     std::fs::rename(&tmp, &path).map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))
 }
-

@@ -154,7 +154,11 @@ impl EpisodeOptions {
 
 /// The eligible queries of a scene: labelled union ≥ `min_union` with candidates, evenly
 /// thinned to `cap` (as the push benchmark).
-pub fn eligible_queries(labels: &crate::occlusion::SceneLabels, min_union: f32, cap: Option<usize>) -> Vec<EpisodeQuery> {
+pub fn eligible_queries(
+    labels: &crate::occlusion::SceneLabels,
+    min_union: f32,
+    cap: Option<usize>,
+) -> Vec<EpisodeQuery> {
     let mut eligible = Vec::new();
     for f in &labels.fruits {
         for k in 0..K {
@@ -195,7 +199,11 @@ pub fn run_episodes(opts: &EpisodeOptions) -> Result<EpisodeOutput> {
     let cloud_cfg = manifest.config.cloud.clone();
     let mut names: Vec<String> = rankers.iter().map(|r| r.name().to_string()).collect();
     names.push(GREEDY_SIM.to_string());
-    let bar = if opts.progress { ProgressBar::new(scenes.len() as u64).with_message("episodes") } else { ProgressBar::hidden() };
+    let bar = if opts.progress {
+        ProgressBar::new(scenes.len() as u64).with_message("episodes")
+    } else {
+        ProgressBar::hidden()
+    };
     let t0 = std::time::Instant::now();
     let per_scene: Vec<Vec<Episode>> = scenes
         .par_iter()

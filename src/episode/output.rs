@@ -232,7 +232,8 @@ pub fn summary_csv(out: &EpisodeOutput) -> Result<Vec<u8>> {
     }
     w.write_record(&header)?;
     for r in &out.summary {
-        let mut rec = vec![r.ranker.clone(), out.observation.clone(), out.max_pushes.to_string(), r.episodes.to_string()];
+        let mut rec =
+            vec![r.ranker.clone(), out.observation.clone(), out.max_pushes.to_string(), r.episodes.to_string()];
         for s in &r.success {
             push_interval(&mut rec, s);
         }
@@ -255,9 +256,12 @@ pub fn success_curves(out: &EpisodeOutput) -> Vec<(String, Vec<Option<Estimate>>
         .iter()
         .map(|r| {
             let mut v = vec![Some(Estimate { label: "0".into(), mean: 0.0, lo: 0.0, hi: 0.0 })];
-            v.extend(r.success.iter().enumerate().map(|(j, m)| {
-                m.map(|m| Estimate { label: (j + 1).to_string(), mean: m.mean, lo: m.lo, hi: m.hi })
-            }));
+            v.extend(
+                r.success
+                    .iter()
+                    .enumerate()
+                    .map(|(j, m)| m.map(|m| Estimate { label: (j + 1).to_string(), mean: m.mean, lo: m.lo, hi: m.hi })),
+            );
             (r.ranker.clone(), v)
         })
         .collect()
@@ -288,7 +292,8 @@ pub fn summary_table(out: &EpisodeOutput) -> String {
     let mut s = t.render();
     let separated = crate::metrics::paired::separated_pairs(&out.pairs);
     if !separated.is_empty() {
-        s += &format!("paired (pairs.csv; for pushes-to-reveal lower is better): {} separated rows:\n", separated.len());
+        s +=
+            &format!("paired (pairs.csv; for pushes-to-reveal lower is better): {} separated rows:\n", separated.len());
         for l in separated {
             s += &format!("  {l}\n");
         }

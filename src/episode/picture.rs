@@ -15,8 +15,8 @@ use crate::plant::{OrganClass, OrganMesh, Scene};
 use crate::report::picture::{Image, View, class_colour, render};
 use crate::sim::trials::SUCCESS_UNION;
 use anyhow::Result;
-use std::path::Path;
 use parry3d::math::{Pose, Vec3};
+use std::path::Path;
 
 /// Half width of a panel around the fruit centre, metres.
 pub const HALF_WIDTH: f32 = 0.12;
@@ -78,7 +78,8 @@ fn panel(
             }
         })
     };
-    let img = render(&posed, view, [cx - HALF_WIDTH, cy - HALF_WIDTH], [cx + HALF_WIDTH, cy + HALF_WIDTH], pixel, &colour);
+    let img =
+        render(&posed, view, [cx - HALF_WIDTH, cy - HALF_WIDTH], [cx + HALF_WIDTH, cy + HALF_WIDTH], pixel, &colour);
     Ok(img)
 }
 

@@ -142,15 +142,7 @@ fn push_leaf(
     step: usize,
 ) -> Result<(Option<State>, Step)> {
     let u = state.union();
-    let mut rec = Step {
-        step,
-        leaf,
-        u_before: u,
-        u_after: u,
-        peak_force_n: 0.0,
-        push_stop: None,
-        failure: None,
-    };
+    let mut rec = Step { step, leaf, u_before: u, u_after: u, peak_force_n: 0.0, push_stop: None, failure: None };
     // The contact is planned on the settled (complete) geometry of the leaf, from the pixels it
     // covers in the current view (docs/design.md#closed-loop-episodes).
     let Some(plan): Option<PushPlan> = plan_push(s.renderer, &state.view, q.fruit, d, leaf, s.robot, params) else {
@@ -182,10 +174,8 @@ fn ranker_pick(
     state: &State,
     pushed: &[u32],
 ) -> Result<Option<u32>> {
-    let fruit = s
-        .labels
-        .fruit(q.fruit)
-        .with_context(|| format!("scene {}: fruit {} is not labelled", s.index, q.fruit))?;
+    let fruit =
+        s.labels.fruit(q.fruit).with_context(|| format!("scene {}: fruit {} is not labelled", s.index, q.fruit))?;
     let cfg = &s.renderer.cloud;
     let sight = observe(s.observer, s.sim, s.loaded, cfg, &s.renderer.robot_mesh, state)?;
     let seen = sight.seen();
@@ -236,10 +226,8 @@ pub fn run_episode(
     max_pushes: usize,
     keep_states: bool,
 ) -> Result<Episode> {
-    let fruit = s
-        .labels
-        .fruit(q.fruit)
-        .with_context(|| format!("scene {}: fruit {} is not labelled", s.index, q.fruit))?;
+    let fruit =
+        s.labels.fruit(q.fruit).with_context(|| format!("scene {}: fruit {} is not labelled", s.index, q.fruit))?;
     let d = fruit.frame.direction(q.k);
     // One trial world for every push the episode may make: the settled plans of the query's
     // candidates decide what local physics simulates (as for the cumulative pushes).

@@ -17,6 +17,8 @@ use anyhow::{Context, Result};
 use parry3d::math::{Pose, Vec3};
 
 /// What the rankers see at each step.
+// One per scene: the size of the `Views` variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Observer {
     /// The complete cloud of the posed scene: organs that moved re-sampled on their posed meshes
@@ -67,7 +69,12 @@ impl State {
 
 /// The complete cloud of the scene posed as `posed`: organs in `cloud`'s order, a moved organ's
 /// points re-sampled on its posed mesh with the dataset's sampler and seed, the others copied.
-pub fn posed_cloud(sim: &SimScene, loaded: &LoadedScene, posed: &[Option<Vec<Vec3>>], cfg: &crate::cloud::CloudConfig) -> PointCloud {
+pub fn posed_cloud(
+    sim: &SimScene,
+    loaded: &LoadedScene,
+    posed: &[Option<Vec<Vec3>>],
+    cfg: &crate::cloud::CloudConfig,
+) -> PointCloud {
     let cloud = &loaded.cloud;
     let mut out = PointCloud::default();
     let mut done = vec![false; posed.len()];
@@ -104,8 +111,8 @@ pub fn posed_cloud(sim: &SimScene, loaded: &LoadedScene, posed: &[Option<Vec<Vec
         }
     }
     // Moved organs without points in cloud.ply (none in a generated scene) get theirs last.
-    for id in 0..posed.len() {
-        if !done[id] {
+    for (id, d) in done.iter().enumerate() {
+        if !d {
             push_organ(&mut out, id as u32);
         }
     }
@@ -170,7 +177,13 @@ pub fn observe(
 /// view of the current state): union, potential, exclusive and mass along d_k by the label
 /// definitions (docs/design.md#label-definitions), the eps gate applied; the other directions
 /// and the frame as labelled. Only the query's fruit is kept: the rankers rank that one query.
-pub fn current_labels(labels: &SceneLabels, fruit: &FruitLabels, k: usize, sim: &SimScene, view: &Render) -> SceneLabels {
+pub fn current_labels(
+    labels: &SceneLabels,
+    fruit: &FruitLabels,
+    k: usize,
+    sim: &SimScene,
+    view: &Render,
+) -> SceneLabels {
     use crate::occlusion::labels::{DirectionTally, PixelHit};
     let n = sim.scene.organs.len();
     let mut classes: Vec<OrganClass> = sim.scene.organs.iter().map(|o| o.class).collect();
@@ -192,7 +205,9 @@ pub fn current_labels(labels: &SceneLabels, fruit: &FruitLabels, k: usize, sim: 
         );
         tally.add_pixel(&mut hits, &classes, &candidate_of);
     }
-    let frac = |x: u32| if tally.silhouette == 0 { 0.0 } else { ((x as f64 / tally.silhouette as f64) * 1e6).round() as f32 / 1e6 };
+    let frac = |x: u32| {
+        if tally.silhouette == 0 { 0.0 } else { ((x as f64 / tally.silhouette as f64) * 1e6).round() as f32 / 1e6 }
+    };
     let gate = |x: f32| if x < labels.eps_pot { 0.0 } else { x };
     let mut f = fruit.clone();
     f.silhouette_px[k] = tally.silhouette;

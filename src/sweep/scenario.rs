@@ -593,6 +593,23 @@ mod tests {
     }
 
     #[test]
+    fn the_episode_section_is_off_without_it_and_sweepable_with_it() {
+        let s = parse_scenario(BASE, "t.toml").unwrap();
+        assert!(!s.episode.enabled);
+        assert!(!toml::to_string(&s).unwrap().contains("[episode]"), "a scenario without it keeps its identity");
+        let s = parse_scenario(
+            &format!("{BASE}[episode]\nmax_pushes = 2\n[sweep]\n\"episode.max_pushes\" = [1, 3]\n"),
+            "t.toml",
+        )
+        .unwrap();
+        assert!(s.episode.enabled);
+        let cells = crate::sweep::expand_cells(&s).unwrap();
+        assert_eq!(cells.iter().map(|c| c.scenario.episode.max_pushes).collect::<Vec<_>>(), vec![1, 3]);
+        let e = parse_scenario(&format!("{BASE}[episode]\nmax_pushes = 0\n"), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("episode") && e.contains("max-pushes") && e.contains("t.toml"), "{e}");
+    }
+
+    #[test]
     fn every_shipped_scenario_parses_and_expands() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
         let mut n = 0;
