@@ -9,6 +9,7 @@ use crate::metrics::{RankedCandidate, predicted_order};
 use crate::occlusion::SceneLabels;
 use crate::rank::{Ranker, SceneInput};
 use crate::sim::measure::Renderer;
+use crate::sim::observed_plan::ObservedPlanner;
 use crate::sim::physics::SimScene;
 use crate::sim::push::{PushParams, PushPlan, StopReason, clip_leaf, plan_push, push_on};
 use crate::sim::robot::Robot;
@@ -140,12 +141,20 @@ fn push_leaf(
     state: &State,
     leaf: u32,
     step: usize,
+    planner: Option<&ObservedPlanner>,
 ) -> Result<(Option<State>, Step)> {
     let u = state.union();
     let mut rec = Step { step, leaf, u_before: u, u_after: u, peak_force_n: 0.0, push_stop: None, failure: None };
-    // The contact is planned on the settled (complete) geometry of the leaf, from the pixels it
-    // covers in the current view (docs/design.md#closed-loop-episodes).
-    let Some(plan): Option<PushPlan> = plan_push(s.renderer, &state.view, q.fruit, d, leaf, s.robot, params) else {
+    // On an observation the contact is planned from the current observation's points (as
+    // `sgdor push --observation` does); otherwise on the settled complete geometry of the leaf,
+    // from the pixels it covers in the current view (docs/design.md#closed-loop-episodes).
+    let plan = match planner {
+        Some(p) => {
+            p.view(s.renderer, q.fruit, d)?.and_then(|v| p.plan(s.renderer, &v, q.fruit, d, leaf, s.robot, params))
+        }
+        None => plan_push(s.renderer, &state.view, q.fruit, d, leaf, s.robot, params),
+    };
+    let Some(plan): Option<PushPlan> = plan else {
         rec.failure = Some("no plan: the leaf covers nothing of the fruit in view".into());
         return Ok((None, rec));
     };
@@ -173,7 +182,7 @@ fn ranker_pick(
     ranker: &dyn Ranker,
     state: &State,
     pushed: &[u32],
-) -> Result<Option<u32>> {
+) -> Result<Option<(u32, Option<ObservedPlanner>)>> {
     let fruit =
         s.labels.fruit(q.fruit).with_context(|| format!("scene {}: fruit {} is not labelled", s.index, q.fruit))?;
     let cfg = &s.renderer.cloud;
@@ -208,11 +217,19 @@ fn ranker_pick(
             RankedCandidate { leaf: c.leaf, gain: 0.0, score }
         })
         .collect();
-    Ok(predicted_order(&cands)
+    let Some(leaf) = predicted_order(&cands)
         .into_iter()
         .map(|i| &cands[i])
         .find(|c| !c.score.is_nan() && !pushed.contains(&c.leaf))
-        .map(|c| c.leaf))
+        .map(|c| c.leaf)
+    else {
+        return Ok(None);
+    };
+    let planner = match &sight.observed {
+        Some(_) => Some(ObservedPlanner::new(s.renderer, &seen)?),
+        None => None,
+    };
+    Ok(Some((leaf, planner)))
 }
 
 /// Runs one episode of `picker` on query `q`: at most `max_pushes` pushes from the settled
@@ -273,7 +290,7 @@ pub fn run_episode(
         let step = ep.steps.len() + 1;
         let outcome = match picker {
             Picker::Ranker(r) => match ranker_pick(s, q, r, &state, &pushed)? {
-                Some(leaf) => Some(push_leaf(s, q, d, params, &state, leaf, step)?),
+                Some((leaf, planner)) => Some(push_leaf(s, q, d, params, &state, leaf, step, planner.as_ref())?),
                 None => None,
             },
             Picker::GreedySim => {
@@ -285,7 +302,7 @@ pub fn run_episode(
                     if pushed.contains(&c.leaf) {
                         continue;
                     }
-                    let (next, rec) = push_leaf(s, q, d, params, &state, c.leaf, step)?;
+                    let (next, rec) = push_leaf(s, q, d, params, &state, c.leaf, step, None)?;
                     if next.is_none() {
                         continue;
                     }

@@ -24,6 +24,7 @@ pub mod measure;
 pub mod model;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
+pub mod observed_plan;
 pub mod physics;
 pub mod push;
 pub mod robot;

@@ -12,7 +12,7 @@ use crate::sim::engine::Engine;
 use crate::sim::measure::{Render, Renderer};
 use crate::sim::model::PhysicsModel;
 use crate::sim::physics::SimScene;
-use crate::sim::push::{PlanGeometry, PushPlan, plan_push, plan_push_on};
+use crate::sim::push::{PushPlan, plan_push};
 use crate::sim::robot::Robot;
 use anyhow::{Context, Result, bail};
 use parry3d::math::Vec3;
@@ -86,7 +86,7 @@ pub(super) fn prepare_scene(
         return Ok(SceneWork { index, sim, renderer, queries: Vec::new(), engines: Vec::new() });
     }
     let planner = match opts.observation {
-        Some(_) => Some(ObservedPlanner::new(&renderer, &seen)?),
+        Some(_) => Some(crate::sim::observed_plan::ObservedPlanner::new(&renderer, &seen)?),
         None => None,
     };
     let input = SceneInput { index, loaded: &loaded, labels: &labels, seen: &seen, nodes: &nodes };
@@ -180,101 +180,21 @@ pub(super) fn prepare_scene(
                     plan_push(&renderer, &before, f.fruit, d, c.leaf, robot, &opts.push).map(|p| (ci, p))
                 })
                 .collect(),
-            Some(planner) => planner.plans(&renderer, &candidates, f.fruit, d, robot, &opts.push).with_context(ctx)?,
+            Some(planner) => {
+                let view = planner.view(&renderer, f.fruit, d).with_context(ctx)?;
+                candidates
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(ci, c)| {
+                        view.as_ref()
+                            .and_then(|v| planner.plan(&renderer, v, f.fruit, d, c.leaf, robot, &opts.push))
+                            .map(|p| (ci, p))
+                    })
+                    .collect()
+            }
         };
         let scores = ranker_scores;
         queries.push(Query { fruit: f.fruit, k, d, u_label: f.union[k] as f64, before, candidates, scores, plans });
     }
     Ok(SceneWork { index, sim, renderer, queries, engines: Vec::new() })
-}
-
-/// Farthest an observed leaf point may lie from the observed stem for the nearest one to be
-/// taken as the leaf's socket, metres (a petiole base touches its stem; farther, the junction
-/// was not seen).
-pub const OBSERVED_SOCKET_REACH: f32 = 0.03;
-
-/// Push planning on an observation (`--observation`): the robot plans the contact from what its
-/// cameras saw. The fruit's view along d_k is the labels' z-buffer of the observed cloud (each
-/// observed instance standing for the organ it maps to, the leaf the robot picked), the leaf's
-/// and the fruit's points are the observed ones, and the leaf's socket is where its observed
-/// points come nearest the observed stem (none within [`OBSERVED_SOCKET_REACH`]: unknown). A leaf
-/// without observed points cannot be planned and is not pushed. The trials themselves run on
-/// the ground-truth scene (docs/design.md#what-consumers-see).
-struct ObservedPlanner {
-    /// The observed cloud voxelised per organ.
-    voxels: crate::occlusion::zbuffer::VoxelScene,
-    /// Per organ: its observed points.
-    points: Vec<Vec<Vec3>>,
-    /// Observed stem points.
-    stem: Vec<Vec3>,
-}
-
-impl ObservedPlanner {
-    fn new(renderer: &Renderer, seen: &crate::dataset::ObservedScene<'_>) -> Result<Self> {
-        let n = renderer.scene.organs.len();
-        let mut cloud = crate::cloud::PointCloud::default();
-        let mut points = vec![Vec::new(); n];
-        let mut stem = Vec::new();
-        let c = &seen.cloud;
-        for (i, p) in c.points.iter().enumerate() {
-            let q = Vec3::from_array(*p);
-            if c.class.get(i) == Some(&OrganClass::Stem.id()) {
-                stem.push(q);
-            }
-            let Some(organ) = seen.organ_of(c.instance[i]) else { continue };
-            let Some(list) = points.get_mut(organ as usize) else {
-                bail!("observation maps instance {} to organ {organ}, which the scene lacks", c.instance[i]);
-            };
-            list.push(q);
-            cloud.points.push(*p);
-            cloud.instance.push(organ);
-            cloud.class.push(c.class[i]);
-            cloud.shoot.push(0);
-        }
-        let voxels = crate::occlusion::zbuffer::VoxelScene::new(&renderer.scene, &cloud, renderer.params.voxel_size)?;
-        Ok(Self { voxels, points, stem })
-    }
-
-    /// The observed socket of `leaf`, if seen.
-    fn socket(&self, leaf: u32) -> Option<Vec3> {
-        let pts = self.points.get(leaf as usize)?;
-        let mut best: Option<(f32, Vec3)> = None;
-        for p in pts {
-            for s in &self.stem {
-                let d2 = p.distance_squared(*s);
-                if best.is_none_or(|b| d2 < b.0) {
-                    best = Some((d2, *p));
-                }
-            }
-        }
-        best.filter(|b| b.0 <= OBSERVED_SOCKET_REACH * OBSERVED_SOCKET_REACH).map(|b| b.1)
-    }
-
-    /// Plans of the query's candidates (index into `candidates`, plan).
-    fn plans(
-        &self,
-        renderer: &Renderer,
-        candidates: &[Candidate],
-        fruit: u32,
-        d: Vec3,
-        robot: &Robot,
-        params: &crate::sim::push::PushParams,
-    ) -> Result<Vec<(usize, PushPlan)>> {
-        let fruit_points = self.points.get(fruit as usize).map(Vec::as_slice).unwrap_or(&[]);
-        if fruit_points.is_empty() {
-            return Ok(Vec::new());
-        }
-        let view =
-            crate::occlusion::zbuffer::zbuffer_view_along(&renderer.scene, &self.voxels, &renderer.params, fruit, d)?;
-        let s = renderer.params.voxel_size;
-        Ok(candidates
-            .iter()
-            .enumerate()
-            .filter_map(|(ci, c)| {
-                let leaf_points = self.points.get(c.leaf as usize).map(Vec::as_slice).unwrap_or(&[]);
-                let geometry = PlanGeometry { view: &view, leaf_points, fruit_points, socket: self.socket(c.leaf) };
-                plan_push_on(&geometry, s, d, c.leaf, robot, params).map(|p| (ci, p))
-            })
-            .collect())
-    }
 }
