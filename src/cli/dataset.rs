@@ -1,12 +1,14 @@
 //! `sgdor generate`, `label`, `summary`, `show` and `default-config`: datasets on disk.
 
-use super::label_variant;
+use super::{label_variant, one_of};
 use anyhow::Result;
 use clap::builder::PossibleValuesParser;
 use clap::{Args, ValueEnum};
 use sgdor::dataset::{self, GenerateOptions, Preset};
 use sgdor::occlusion::LabelVariant;
 use sgdor::report::picture::{View, render_occlusion_view, render_scene};
+use sgdor::sim::push_labels::PushLabelOptions;
+use sgdor::sim::{Backend, LeafModel, PhysicsModel, Primitive, PushParams};
 use std::path::PathBuf;
 
 /// `--preset NAME`: the generator presets' names, so clap lists them in its usage error.
@@ -159,15 +161,131 @@ impl ShowArgs {
 pub struct LabelArgs {
     /// Dataset folder.
     dir: PathBuf,
-    /// Label variant to compute.
+    /// Label variant to compute (`push`: simulated push-outcome labels, see the flags below).
     #[arg(long, value_parser = label_variant())]
     variant: LabelVariant,
+    /// Push-label settings (`--variant push` only).
+    #[command(flatten)]
+    push: PushLabelFlags,
+}
+
+/// The flags of `sgdor label --variant push`: the push benchmark's trial settings (the same
+/// flags and defaults as `sgdor push`). Absent flags take `sgdor push`'s defaults; naming one
+/// with another variant is an error.
+#[derive(Args)]
+struct PushLabelFlags {
+    /// Push queries need a labelled union of at least this (default 0.3).
+    #[arg(long)]
+    min_union: Option<f32>,
+    /// Push primitive: hold or sweep (default: the physics model's, hold for rapier-chain).
+    #[arg(long, value_parser = one_of::<Primitive>(Primitive::ALL.map(|p| p.name())))]
+    primitive: Option<Primitive>,
+    /// Physics engine (default rapier).
+    #[arg(long, value_parser = one_of::<Backend>(Backend::ALL.map(|b| b.name())))]
+    backend: Option<Backend>,
+    /// Leaf model: chain or soft (default chain).
+    #[arg(long, value_parser = one_of::<LeafModel>(LeafModel::ALL.map(|m| m.name())))]
+    leaf_model: Option<LeafModel>,
+    /// Hold primitive: longest finger travel, metres (default 0.15).
+    #[arg(long)]
+    max_push: Option<f32>,
+    /// Hold primitive: contact-force limit, newtons.
+    #[arg(long)]
+    max_force: Option<f32>,
+    /// Sweep primitive: sweep length past the target point, metres (default 0.06).
+    #[arg(long)]
+    push_distance: Option<f32>,
+    /// Sweep speed, m/s (default 0.15).
+    #[arg(long)]
+    speed: Option<f32>,
+    /// Hold time before measuring, seconds (default 0.25).
+    #[arg(long)]
+    hold: Option<f32>,
+    /// Robot URDF (default: the bundled robots/finger.urdf).
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Name of the robot's tip link.
+    #[arg(long)]
+    tip_link: Option<String>,
+    /// Rapier chains: simulate only what a push can reach (as `sgdor push --local-physics`).
+    #[arg(long)]
+    local_physics: bool,
+}
+
+impl PushLabelFlags {
+    /// The first flag given, if any (they apply to `--variant push` only).
+    fn first_given(&self) -> Option<&'static str> {
+        [
+            (self.min_union.is_some(), "--min-union"),
+            (self.primitive.is_some(), "--primitive"),
+            (self.backend.is_some(), "--backend"),
+            (self.leaf_model.is_some(), "--leaf-model"),
+            (self.max_push.is_some(), "--max-push"),
+            (self.max_force.is_some(), "--max-force"),
+            (self.push_distance.is_some(), "--push-distance"),
+            (self.speed.is_some(), "--speed"),
+            (self.hold.is_some(), "--hold"),
+            (self.robot.is_some(), "--robot"),
+            (self.tip_link.is_some(), "--tip-link"),
+            (self.local_physics, "--local-physics"),
+        ]
+        .into_iter()
+        .find_map(|(given, name)| given.then_some(name))
+    }
+
+    /// The library options these flags select for dataset `dir`.
+    fn options(&self, dir: PathBuf) -> Result<PushLabelOptions> {
+        let mut o = PushLabelOptions::new(dir);
+        o.model = PhysicsModel::new(self.backend.unwrap_or_default(), self.leaf_model.unwrap_or_default())?;
+        let d = PushParams::default();
+        o.push = PushParams {
+            primitive: self.primitive.unwrap_or(o.model.default_primitive()),
+            max_push: self.max_push.unwrap_or(d.max_push),
+            max_force: self.max_force.unwrap_or(d.max_force),
+            push_distance: self.push_distance.unwrap_or(d.push_distance),
+            speed: self.speed.unwrap_or(d.speed),
+            hold: self.hold.unwrap_or(d.hold),
+            ..d
+        };
+        if let Some(u) = self.min_union {
+            o.min_union = u;
+        }
+        o.robot = self.robot.clone();
+        if let Some(t) = &self.tip_link {
+            o.tip_link = t.clone();
+        }
+        if self.local_physics {
+            o.physics.local = sgdor::sim::local::LocalPhysics::on();
+        }
+        o.progress = true;
+        Ok(o)
+    }
 }
 
 impl LabelArgs {
     /// Labels every scene.
     pub fn run(self) -> Result<()> {
         let t = std::time::Instant::now();
+        if self.variant == LabelVariant::Push {
+            let opts = self.push.options(self.dir.clone())?;
+            let r = sgdor::sim::push_labels::label_push_dataset(&opts)?;
+            eprintln!(
+                "push labels ({}, {}) of {} scenes ({} already labelled with these settings): {} queries, {} pushes ({} failed) in {:.1} s, {:.2} pushes/s",
+                opts.model.label(),
+                opts.push.primitive.name(),
+                r.scenes,
+                r.skipped,
+                r.queries,
+                r.pushes,
+                r.failures,
+                r.seconds,
+                r.pushes_per_second()
+            );
+            return Ok(());
+        }
+        if let Some(flag) = self.push.first_given() {
+            anyhow::bail!("{flag}: applies only to --variant push (not {})", self.variant);
+        }
         let n = dataset::label::label_dataset(&self.dir, self.variant, true)?;
         eprintln!("labelled {n} scenes with {} in {:.1} s", self.variant, t.elapsed().as_secs_f64());
         Ok(())

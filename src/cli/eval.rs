@@ -14,13 +14,13 @@ pub struct EvalArgs {
     /// Dataset folder.
     dir: PathBuf,
     /// Ranker: oracle-mass, oracle-exclusive, oracle-mass-observed, oracle-exclusive-observed,
-    /// random[:SEED], nearest, frontal, silhouette[:N], csv:PATH, model:DIR (repeatable).
+    /// random[:SEED], nearest, frontal, silhouette[:N], pushability, csv:PATH, model:DIR (repeatable).
     #[arg(long = "ranker", required = true)]
     rankers: Vec<String>,
     /// Scenes to evaluate.
     #[arg(long, default_value = "val", value_parser = one_of::<SplitChoice>(SplitChoice::ALL.map(|s| s.name())))]
     split: SplitChoice,
-    /// Ground truth.
+    /// Ground truth (`push`: the push labels' gains as relevance, on their push queries).
     #[arg(long, default_value = "zbuf", value_parser = label_variant())]
     variant: LabelVariant,
     /// Rank on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the

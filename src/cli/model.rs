@@ -4,7 +4,7 @@ use anyhow::Result;
 use clap::Args;
 use clap::builder::{PossibleValue, PossibleValuesParser};
 use sgdor::model::ModelConfig;
-use sgdor::model::config::VARIANTS;
+use sgdor::model::config::{RankTarget, VARIANTS};
 use std::path::PathBuf;
 
 /// The presets, for `--preset`.
@@ -35,6 +35,10 @@ pub struct TrainArgs {
     /// Training jitter σ in metres (default: the preset's 0.002; Table III uses 0.004).
     #[arg(long)]
     jitter: Option<f64>,
+    /// What the rank head learns to put first: mass (the occlusion labels, the paper's) or push
+    /// (the gains of `sgdor label DIR --variant push`); the union head keeps the occlusion labels.
+    #[arg(long, default_value = "mass", value_parser = super::one_of::<RankTarget>(RankTarget::ALL.map(|t| t.name())))]
+    rank_target: RankTarget,
     /// Continue the run in OUT.
     #[arg(long)]
     resume: bool,
@@ -57,6 +61,7 @@ impl TrainArgs {
         if let Some(j) = self.jitter {
             cfg.train.jitter = j;
         }
+        cfg.loss.rank_target = self.rank_target;
         let r = sgdor::train::train(&sgdor::train::TrainOptions {
             dataset: self.dir,
             observation: sgdor::dataset::observation_choice(self.observation),

@@ -473,8 +473,9 @@ mod tests {
             candidates: potentials
                 .iter()
                 .enumerate()
-                .map(|(i, p)| LeafLabels { leaf: i as u32, potential: *p, exclusive: [0.0; K], mass: *p })
+                .map(|(i, p)| LeafLabels { leaf: i as u32, potential: *p, exclusive: [0.0; K], mass: *p, gain: None })
                 .collect(),
+            push_union: None,
         }
     }
 
@@ -494,6 +495,7 @@ mod tests {
             voxel_size: 0.004,
             eps_pot: 0.02,
             fruits: vec![fruit(union, &p)],
+            push: None,
         };
         let s = label_sums(&labels);
         assert_eq!((s.fruits, s.queries), (1, 2));

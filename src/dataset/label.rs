@@ -1,4 +1,5 @@
-//! `sgdor label DIR --variant NAME`: labels every scene of a dataset with one variant and writes
+//! `sgdor label DIR --variant NAME`: labels every scene of a dataset with one geometric variant
+//! (the push labels are simulated, `sim::push_labels`) and writes
 //! `labels_NAME.json` next to each scene's files (reruns overwrite with equal bytes). The dataset
 //! folder is locked for the run, and the files are staged and committed together only once
 //! every scene is labelled, so a failing scene leaves no label file behind.
@@ -16,6 +17,9 @@ use std::path::Path;
 
 /// Labels every scene of the dataset at `dir`; returns the number of scenes labelled.
 pub fn label_dataset(dir: &Path, variant: LabelVariant, progress: bool) -> Result<u32> {
+    if variant == LabelVariant::Push {
+        anyhow::bail!("push labels are simulated: use `sim::push_labels::label_push_dataset` (sgdor label DIR --variant push)");
+    }
     let m = read_manifest(dir)?;
     let _lock = FolderLock::acquire(dir)?;
     let params = LabelParams::new(m.config.cloud.voxel_size as f32);

@@ -393,8 +393,8 @@ pub fn load_scene(dir: &Path) -> Result<LoadedScene> {
 }
 
 /// Reads the labels of `variant` for a scene folder: the z-buffer labels from `scene.json` (or
-/// `labels_zbuf.json` for a dataset generated with `--no-labels`), the ray-cast variants from
-/// `labels_NAME.json` (written by `sgdor label`).
+/// `labels_zbuf.json` for a dataset generated with `--no-labels`), the ray-cast variants and the
+/// push labels from `labels_NAME.json` (written by `sgdor label`).
 pub fn read_labels(dir: &Path, file: &SceneFile, variant: LabelVariant) -> Result<SceneLabels> {
     let path = dir.join(variant.file_name());
     if variant == LabelVariant::Zbuf {
@@ -417,4 +417,20 @@ pub fn read_labels(dir: &Path, file: &SceneFile, variant: LabelVariant) -> Resul
     }
     file.check_labels(&labels).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(labels)
+}
+
+/// Reads a scene folder's push labels (`labels_push.json`, [`read_labels`]) and checks that they
+/// were made from the scene's current z-buffer labels (their occlusion fields equal them), so
+/// that a consumer pairing the two (evaluation on push labels, training on push gains) cannot
+/// mix a relabelled scene with stale gains.
+pub fn read_push_labels(dir: &Path, file: &SceneFile) -> Result<SceneLabels> {
+    let push = read_labels(dir, file, LabelVariant::Push)?;
+    let zbuf = read_labels(dir, file, LabelVariant::Zbuf)?;
+    if push.without_push() != zbuf {
+        bail!(
+            "{}: made from other z-buffer labels than this scene's (relabelled since?); run `sgdor label DIR --variant push` again",
+            dir.join(LabelVariant::Push.file_name()).display()
+        );
+    }
+    Ok(push)
 }

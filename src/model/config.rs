@@ -137,6 +137,50 @@ pub struct LossConfig {
     pub gamma: f64,
     /// Inverse-frequency class weights for both semantic CEs (computed from the training split).
     pub class_weights: bool,
+    /// What the rank head learns to put first: the occlusion mass (the paper's) or the push
+    /// gain of the push labels (`labels_push.json`; docs/design.md#training-on-push-labels).
+    /// Absent in a config file: `mass`.
+    #[serde(default, skip_serializing_if = "RankTarget::is_mass")]
+    pub rank_target: RankTarget,
+}
+
+/// The relevance the rank loss ranks by.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RankTarget {
+    /// The graded z-buffer mass m^γ on S_rank = {o ≥ τ, Σ m > 0} (paper §IV-G).
+    #[default]
+    Mass,
+    /// The push gain max(gain, 0)^γ on the push queries with Σ gain⁺ > 0.
+    Push,
+}
+
+impl RankTarget {
+    /// Both, mass first.
+    pub const ALL: [RankTarget; 2] = [RankTarget::Mass, RankTarget::Push];
+
+    /// Name in config files, scenarios and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            RankTarget::Mass => "mass",
+            RankTarget::Push => "push",
+        }
+    }
+
+    /// Whether it is the paper's (the default, left out of written configs).
+    pub fn is_mass(&self) -> bool {
+        *self == RankTarget::Mass
+    }
+}
+
+impl std::str::FromStr for RankTarget {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| UnknownName::new("rank target", s, &Self::ALL.map(Self::name)))
+    }
 }
 
 /// Training schedule and augmentation.
@@ -290,6 +334,7 @@ impl ModelConfig {
                 tau_union: 0.5,
                 gamma: 1.0,
                 class_weights: true,
+                rank_target: RankTarget::Mass,
             },
             train: TrainConfig {
                 epochs: 100,

@@ -2,7 +2,7 @@
 //! geometry, weighted BCE on edge existence (β > 1), CE on the relation type of true edges, and
 //! the four occlusion losses with their supervised sets S_pot, S_rank, S_cons.
 
-use super::config::LossConfig;
+use super::config::{LossConfig, RankTarget};
 use tch::{Kind, Reduction, Tensor};
 
 /// Supervision of a batch (same node / edge / query order as the forward pass).
@@ -24,7 +24,8 @@ pub struct Targets {
     pub union: Tensor,
     /// Potentials p_ijk `[F, K, L]`.
     pub potential: Tensor,
-    /// Masses (graded relevance before γ) `[F, K, L]`.
+    /// Masses (graded relevance before γ) `[F, K, L]`; with the push rank target, the push
+    /// relevance max(gain, 0) instead (`train::data`).
     pub mass: Tensor,
 }
 
@@ -119,14 +120,28 @@ pub fn occlusion_losses(
     let s_pot = &mask * &informative;
     let bce = pot_logits.binary_cross_entropy_with_logits::<Tensor>(&p_gated, None, None, Reduction::None);
     let l_pot = masked_mean(&bce, &s_pot);
-    // Listwise rank CE on S_rank = {o ≥ τ, Σ m > 0}; m gated like p, raised to γ.
-    let m = (&t.mass * t.potential.ge(cfg.eps_pot).to_kind(Kind::Float) * &mask)
-        .clamp_min(0.0)
-        .pow_tensor_scalar(cfg.gamma);
+    // Listwise rank CE on S_rank = {o ≥ τ, Σ m > 0}; m gated like p, raised to γ. With the push
+    // target `t.mass` holds the push relevance max(gain, 0) (0 off the push queries), which is
+    // neither gated by the potential (a leaf's push may reveal more than its share suggests) nor
+    // restricted by τ: its set is the push queries themselves (union ≥ the labels' min_union).
+    let heavy = t.union.ge(cfg.tau_union);
+    let (m, s_rank) = match cfg.rank_target {
+        RankTarget::Mass => {
+            let m = (&t.mass * t.potential.ge(cfg.eps_pot).to_kind(Kind::Float) * &mask)
+                .clamp_min(0.0)
+                .pow_tensor_scalar(cfg.gamma);
+            let msum = m.sum_dim_intlist([2].as_slice(), false, Kind::Float);
+            let s = heavy.logical_and(&msum.gt(0.0));
+            (m, s)
+        }
+        RankTarget::Push => {
+            let m = (&t.mass * &mask).clamp_min(0.0).pow_tensor_scalar(cfg.gamma);
+            let s = m.sum_dim_intlist([2].as_slice(), false, Kind::Float).gt(0.0);
+            (m, s)
+        }
+    };
     let msum = m.sum_dim_intlist([2].as_slice(), false, Kind::Float);
     let target = &m / (msum.unsqueeze(2) + 1e-9);
-    let heavy = t.union.ge(cfg.tau_union);
-    let s_rank = heavy.logical_and(&msum.gt(0.0));
     let logp = rank_logits.log_softmax(2, Kind::Float);
     let ce = -(target * logp * &mask).sum_dim_intlist([2].as_slice(), false, Kind::Float);
     let l_rank = masked_mean(&ce, &s_rank);

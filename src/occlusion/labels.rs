@@ -37,11 +37,18 @@ pub enum LabelVariant {
     PerspJ0,
     /// As `persp_j0`, view direction tilted by 5°.
     PerspJ1,
+    /// Push-outcome labels: the z-buffer labels with, per push query, the simulated visibility
+    /// gain of pushing each candidate alone from the settled state (`sgdor label DIR --variant
+    /// push`, computed by the push benchmark's trials in `sim::push_labels`; docs/design.md#push-outcome-labels).
+    Push,
 }
 
 impl LabelVariant {
-    /// All variants, z-buffer first.
-    pub const ALL: [LabelVariant; 5] = [Self::Zbuf, Self::OrthoJ0, Self::OrthoJ1, Self::PerspJ0, Self::PerspJ1];
+    /// All variants, z-buffer first, push last.
+    pub const ALL: [LabelVariant; 6] =
+        [Self::Zbuf, Self::OrthoJ0, Self::OrthoJ1, Self::PerspJ0, Self::PerspJ1, Self::Push];
+    /// The variants computed from the geometry alone (every one but `push`, which is simulated).
+    pub const GEOMETRIC: [LabelVariant; 5] = [Self::Zbuf, Self::OrthoJ0, Self::OrthoJ1, Self::PerspJ0, Self::PerspJ1];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
@@ -51,6 +58,7 @@ impl LabelVariant {
             Self::OrthoJ1 => "ortho_j1",
             Self::PerspJ0 => "persp_j0",
             Self::PerspJ1 => "persp_j1",
+            Self::Push => "push",
         }
     }
 
@@ -131,6 +139,12 @@ pub struct LeafLabels {
     pub exclusive: [f32; K],
     /// Fraction of silhouette pixels where it is among the first 3 leaf occluders (eps-gated).
     pub mass: [f32; K],
+    /// Push labels only (always present there, absent in every other variant): per direction the
+    /// simulated visibility gain U before − U after of pushing this leaf alone from the settled
+    /// state; `null` where the direction is no push query of the fruit, the leaf covers nothing
+    /// of the fruit in the settled view (not pushed), or its push failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain: Option<[Option<f64>; K]>,
 }
 
 /// Labels of one fruit.
@@ -150,6 +164,47 @@ pub struct FruitLabels {
     pub dominant: [Option<u32>; K],
     /// Candidate leaves (centroid within the candidate radius), ascending id.
     pub candidates: Vec<LeafLabels>,
+    /// Push labels only (always present there): per direction the fruit's union in the settled,
+    /// re-rendered view where the direction is a push query (labelled union ≥ the run's
+    /// `min_union`, some candidate), `null` elsewhere. The push queries are the non-null entries.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub push_union: Option<[Option<f64>; K]>,
+}
+
+impl LeafLabels {
+    /// The push relevance along direction `k` (push labels): the gain clamped at 0, and 0 where
+    /// the leaf was not pushed or its push failed (none of them reveals anything); 0 in every
+    /// other variant.
+    pub fn push_relevance(&self, k: usize) -> f64 {
+        self.gain.and_then(|g| g[k]).map_or(0.0, |g| g.max(0.0))
+    }
+}
+
+impl FruitLabels {
+    /// Whether direction `k` is a push query of this fruit (push labels only).
+    pub fn is_push_query(&self, k: usize) -> bool {
+        self.push_union.is_some_and(|u| u[k].is_some())
+    }
+}
+
+/// How a push label set was simulated (`labels_push.json` only): what a resumed run compares
+/// before it keeps a scene's file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PushLabelInfo {
+    /// Physics model label (`rapier-chain`, `rapier-soft`, `mujoco-chain`).
+    pub physics: String,
+    /// Push primitive (`hold` or `sweep`).
+    pub primitive: String,
+    /// Push queries need a labelled (z-buffer) union of at least this.
+    pub min_union: f32,
+    /// SHA-256 (hex) of every setting of the run (primitive, physics and engine parameters,
+    /// robot, queries): equal settings, equal fingerprint.
+    pub fingerprint: String,
+    /// Pushes simulated in this scene.
+    pub pushes: u32,
+    /// Of them, failed (a blow-up; their gain is `null`).
+    pub failures: u32,
 }
 
 /// A scene's labels from one variant.
@@ -163,6 +218,43 @@ pub struct SceneLabels {
     pub eps_pot: f32,
     /// One entry per fruit, ascending fruit id.
     pub fruits: Vec<FruitLabels>,
+    /// Push labels only (always present there): how they were simulated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub push: Option<PushLabelInfo>,
+}
+
+/// Checks the push fields of one fruit: present with every candidate (push labels) or absent
+/// everywhere (other variants); settled unions in [0, 1], gains finite in [−1, 1] and only where
+/// the direction is a push query.
+fn check_push_fields(f: &FruitLabels, push: bool) -> Result<(), String> {
+    if !push {
+        if f.push_union.is_some() {
+            return Err("field `push_union`: only push labels have it".into());
+        }
+        if let Some(j) = f.candidates.iter().position(|c| c.gain.is_some()) {
+            return Err(format!("field `candidates[{j}].gain`: only push labels have it"));
+        }
+        return Ok(());
+    }
+    let Some(u) = &f.push_union else { return Err("field `push_union`: missing in push labels".into()) };
+    if let Some(k) = (0..K).find(|&k| u[k].is_some_and(|x| !(x.is_finite() && (0.0..=1.0).contains(&x)))) {
+        return Err(format!("field `push_union[{k}]`: {:?} is not a fraction in [0, 1]", u[k]));
+    }
+    for (j, c) in f.candidates.iter().enumerate() {
+        let Some(g) = &c.gain else { return Err(format!("field `candidates[{j}].gain`: missing in push labels")) };
+        for k in 0..K {
+            match g[k] {
+                Some(x) if !(x.is_finite() && (-1.0..=1.0).contains(&x)) => {
+                    return Err(format!("field `candidates[{j}].gain[{k}]`: {x} is not a gain in [-1, 1]"));
+                }
+                Some(_) if u[k].is_none() => {
+                    return Err(format!("field `candidates[{j}].gain[{k}]`: a gain where direction {k} is no push query"));
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Slack on derived relations between stored fractions (they are rounded to [`ROUND_STEP`]).
@@ -211,8 +303,22 @@ impl SceneLabels {
         if !(self.eps_pot.is_finite() && (0.0..1.0).contains(&self.eps_pot)) {
             return Err(format!("field `eps_pot`: {} is outside [0, 1)", self.eps_pot));
         }
+        let push = self.variant == LabelVariant::Push;
+        if push != self.push.is_some() {
+            return Err(if push {
+                "field `push`: missing (push labels record how they were simulated)".into()
+            } else {
+                format!("field `push`: present in {} labels (only push labels have it)", self.variant)
+            });
+        }
+        if let Some(p) = &self.push
+            && !(p.min_union.is_finite() && (0.0..=1.0).contains(&p.min_union))
+        {
+            return Err(format!("field `push.min_union`: {} is outside [0, 1]", p.min_union));
+        }
         for (i, f) in self.fruits.iter().enumerate() {
             let at = |e: String| e.replacen("field `", &format!("field `fruits[{i}]."), 1);
+            check_push_fields(f, push).map_err(at)?;
             if i > 0 && self.fruits[i - 1].fruit >= f.fruit {
                 return Err(format!("field `fruits[{i}].fruit`: {} repeats or is out of ascending order", f.fruit));
             }
@@ -246,6 +352,23 @@ impl SceneLabels {
             }
         }
         Ok(())
+    }
+
+    /// The z-buffer labels push labels were made from: these labels with the push fields
+    /// (gains, settled unions, run record) dropped and the variant set to `zbuf`.
+    pub fn without_push(&self) -> SceneLabels {
+        let mut l = self.clone();
+        if l.variant == LabelVariant::Push {
+            l.variant = LabelVariant::Zbuf;
+        }
+        l.push = None;
+        for f in &mut l.fruits {
+            f.push_union = None;
+            for c in &mut f.candidates {
+                c.gain = None;
+            }
+        }
+        l
     }
 
     /// The labels of fruit `id`.
@@ -401,6 +524,7 @@ pub(crate) fn fruit_labels(setup: &FruitSetup, tallies: &[DirectionTally], eps_p
             potential: std::array::from_fn(|k| gate(frac(tallies[k].potential[c], tallies[k].silhouette))),
             exclusive: std::array::from_fn(|k| frac(tallies[k].exclusive[c], tallies[k].silhouette)),
             mass: std::array::from_fn(|k| gate(frac(tallies[k].mass[c], tallies[k].silhouette))),
+            gain: None,
         })
         .collect();
     let dominant = std::array::from_fn(|k| {
@@ -421,6 +545,7 @@ pub(crate) fn fruit_labels(setup: &FruitSetup, tallies: &[DirectionTally], eps_p
         union_all: std::array::from_fn(|k| frac(tallies[k].union_all, tallies[k].silhouette)),
         dominant,
         candidates,
+        push_union: None,
     }
 }
 
@@ -436,7 +561,7 @@ mod tests {
         }
         assert_eq!(LabelVariant::PerspJ1.file_name(), "labels_persp_j1.json");
         let e = "ortho".parse::<LabelVariant>().unwrap_err().to_string();
-        assert!(e.contains("zbuf, ortho_j0, ortho_j1, persp_j0, persp_j1"), "{e}");
+        assert!(e.contains("zbuf, ortho_j0, ortho_j1, persp_j0, persp_j1, push"), "{e}");
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub mod zbuffer;
 mod tests;
 
 pub use frame::{FruitFrame, K, direction_local, direction_world, frame_from_axis, fruit_frame};
-pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, SceneLabels};
+pub use labels::{FruitLabels, LabelParams, LabelVariant, LeafLabels, PushLabelInfo, SceneLabels};
 pub use raycast::{
     Engine, MeshScene, label_raycast, label_raycast_meshes, label_raycast_meshes_with, label_raycast_with,
 };
@@ -42,6 +42,9 @@ pub fn label_scene(
 ) -> anyhow::Result<SceneLabels> {
     match variant {
         LabelVariant::Zbuf => label_zbuffer(scene, cloud, params),
+        LabelVariant::Push => anyhow::bail!(
+            "`push` labels are simulated by the push benchmark's trials (sgdor label DIR --variant push), not computed from the geometry"
+        ),
         v => label_raycast(scene, v, params),
     }
 }

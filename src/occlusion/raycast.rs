@@ -333,6 +333,9 @@ pub(crate) fn variant_pixels(
     if variant == LabelVariant::Zbuf {
         bail!("`zbuf` is the voxel labeller, not a ray-cast variant");
     }
+    if variant == LabelVariant::Push {
+        bail!("`push` labels are simulated (sgdor label DIR --variant push), not ray-cast");
+    }
     let setup = LabelSetup::new(scene, params)?;
     let perspective = matches!(variant, LabelVariant::PerspJ0 | LabelVariant::PerspJ1);
     (0..setup.fruits.len() * K)
@@ -392,6 +395,9 @@ pub fn label_raycast_meshes_with(
     if variant == LabelVariant::Zbuf {
         bail!("`zbuf` is the voxel labeller, not a ray-cast variant");
     }
+    if variant == LabelVariant::Push {
+        bail!("`push` labels are simulated (sgdor label DIR --variant push), not ray-cast");
+    }
     if ms.len() != scene.organs.len() {
         bail!("mesh scene has {} organs, scene has {}", ms.len(), scene.organs.len());
     }
@@ -407,5 +413,5 @@ pub fn label_raycast_meshes_with(
         .collect();
     let tallies = tallies?;
     let fruits = setup.fruits.iter().zip(tallies.chunks(K)).map(|(f, t)| fruit_labels(f, t, params.eps_pot)).collect();
-    Ok(SceneLabels { variant, voxel_size: params.voxel_size, eps_pot: params.eps_pot, fruits })
+    Ok(SceneLabels { variant, voxel_size: params.voxel_size, eps_pot: params.eps_pot, fruits, push: None })
 }

@@ -2,7 +2,7 @@
 
 use super::{GraphScores, Ranker, Ranking, SceneInput, parse_ranker};
 use crate::dataset::manifest::read_manifest;
-use crate::dataset::scene_file::read_labels;
+use crate::dataset::scene_file::{read_labels, read_push_labels};
 use crate::dataset::{ObservedScene, SplitChoice, check_observations, load_scene, scene_dir_name};
 use crate::error::{Setting, SettingError};
 use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
@@ -10,7 +10,7 @@ use crate::metrics::{
     RankedCandidate, RankingSummary, edge_exist_f1, evaluate_query, mae_vec3, mass_at_k, occl_dir_f1, predicted_order,
     union_mae,
 };
-use crate::occlusion::{FruitLabels, K, LabelVariant, SceneLabels};
+use crate::occlusion::{FruitLabels, K, LabelVariant, LeafLabels, SceneLabels};
 use crate::util::csv_fields;
 use crate::util::csv_rows::to_csv;
 use crate::util::staged::{StagedFiles, ensure_distinct};
@@ -32,7 +32,8 @@ pub struct QueryResult {
     pub direction: usize,
     /// Candidate leaves in the ranker's order, with their scores.
     pub ranked: Vec<(u32, f64)>,
-    /// Ground-truth (graded, eps-gated) mass per candidate, ascending leaf id.
+    /// Ground-truth relevance per candidate, ascending leaf id: the (graded, eps-gated) mass,
+    /// or against the push labels the push gain ([`relevance`]).
     pub candidates: Vec<RankedCandidate>,
     /// Ground-truth union.
     pub union_true: f64,
@@ -40,13 +41,24 @@ pub struct QueryResult {
     pub union_pred: Option<f64>,
 }
 
+/// The relevance of candidate `c` along direction `k` when scoring against `variant`: its
+/// (graded, eps-gated) mass, or for the push labels its push gain clamped at 0 (a push that
+/// hides more of the fruit, one that was not made because the leaf covers nothing in view, and
+/// a failed one all reveal nothing).
+pub fn relevance(c: &LeafLabels, k: usize, variant: LabelVariant) -> f64 {
+    match variant {
+        LabelVariant::Push => c.push_relevance(k),
+        _ => c.mass[k] as f64,
+    }
+}
+
 impl QueryResult {
-    fn new(scene: u32, f: &FruitLabels, k: usize, r: &Ranking) -> Self {
+    fn new(scene: u32, f: &FruitLabels, k: usize, r: &Ranking, variant: LabelVariant) -> Self {
         let candidates: Vec<RankedCandidate> = f
             .candidates
             .iter()
             .zip(&r.scores)
-            .map(|(c, &s)| RankedCandidate { leaf: c.leaf, gain: c.mass[k] as f64, score: s })
+            .map(|(c, &s)| RankedCandidate { leaf: c.leaf, gain: relevance(c, k, variant), score: s })
             .collect();
         let ranked =
             predicted_order(&candidates).into_iter().map(|i| (candidates[i].leaf, candidates[i].score)).collect();
@@ -76,9 +88,9 @@ pub struct EvalRow {
     pub split: SplitChoice,
     /// Scenes evaluated.
     pub scenes: usize,
-    /// Ranking queries (Σ mass > 0).
+    /// Ranking queries (Σ relevance > 0).
     pub queries: usize,
-    /// All fruit-direction pairs.
+    /// All fruit-direction pairs (against the push labels: the push queries).
     pub pairs: usize,
     /// Mean NDCG@3.
     #[serde(with = "csv_fields::opt_fixed6")]
@@ -158,7 +170,10 @@ pub fn summarize(
         per_fruit.entry((q.scene, q.fruit)).or_default().push(&q.candidates);
     }
     let fruit_values: Vec<f64> = per_fruit.values().filter_map(|dirs| mass_at_k(dirs, 3)).collect();
-    let mass_at_k3 = (!fruit_values.is_empty()).then(|| fruit_values.iter().sum::<f64>() / fruit_values.len() as f64);
+    // Mass@K is a statement about occlusion mass over all of a fruit's directions; the push
+    // labels cover only the push queries, so it is not reported for them.
+    let mass_at_k3 = (!fruit_values.is_empty() && variant != LabelVariant::Push)
+        .then(|| fruit_values.iter().sum::<f64>() / fruit_values.len() as f64);
     let union_pairs: Vec<(f64, f64)> = results.iter().filter_map(|q| q.union_pred.map(|u| (u, q.union_true))).collect();
     let has_union = !union_pairs.is_empty() && union_pairs.len() == results.len();
     let mae = union_mae(&union_pairs);
@@ -334,7 +349,10 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
         .map(|&index| {
             let dir = opts.dir.join("scenes").join(scene_dir_name(index));
             let loaded = load_scene(&dir)?;
-            let mut all_labels = read_labels(&dir, &loaded.file, opts.variant)?;
+            let mut all_labels = match opts.variant {
+                LabelVariant::Push => read_push_labels(&dir, &loaded.file)?,
+                v => read_labels(&dir, &loaded.file, v)?,
+            };
             if let Some(name) = &opts.queries_of {
                 all_labels = seen_queries(&all_labels, &ObservedScene::load(&dir, &loaded.cloud, Some(name))?).0;
             }
@@ -354,6 +372,10 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
                 let mut qs = Vec::new();
                 for (f, per_k) in labels.fruits.iter().zip(&ranking) {
                     for (k, rk) in per_k.iter().enumerate().take(K) {
+                        // Against the push labels the queries are the push queries.
+                        if opts.variant == LabelVariant::Push && !f.is_push_query(k) {
+                            continue;
+                        }
                         if rk.scores.len() != f.candidates.len() {
                             bail!(
                                 "ranker {}: scene {index} fruit {}: {} scores for {} candidates",
@@ -370,9 +392,9 @@ pub fn evaluate_rankers(opts: &EvalOptions, rankers: &[Box<dyn Ranker>]) -> Resu
                                     *s = f64::NAN;
                                 }
                             }
-                            qs.push(QueryResult::new(index, f, k, &held));
+                            qs.push(QueryResult::new(index, f, k, &held, opts.variant));
                         } else {
-                            qs.push(QueryResult::new(index, f, k, rk));
+                            qs.push(QueryResult::new(index, f, k, rk, opts.variant));
                         }
                     }
                 }

@@ -11,6 +11,7 @@ pub mod eval;
 #[cfg(feature = "learn")]
 pub mod model_ranker;
 pub mod oracle;
+pub mod pushability;
 pub mod silhouette;
 
 use crate::dataset::{LoadedScene, ObservedScene};
@@ -151,7 +152,7 @@ pub fn rank_each_query<R: Ranker + ?Sized>(ranker: &R, input: &SceneInput<'_>) -
 }
 
 /// Names of the built-in rankers (besides `csv:PATH`).
-pub const RANKER_NAMES: [&str; 8] = [
+pub const RANKER_NAMES: [&str; 9] = [
     "oracle-mass",
     "oracle-exclusive",
     "oracle-mass-observed",
@@ -160,6 +161,7 @@ pub const RANKER_NAMES: [&str; 8] = [
     "nearest",
     "frontal",
     "silhouette",
+    "pushability",
 ];
 
 /// Builds a ranker from its name: one of [`RANKER_NAMES`], `random:SEED`, `silhouette:N`
@@ -213,6 +215,7 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
         "nearest" => Box::new(baseline::NearestRanker),
         "frontal" => Box::new(baseline::FrontalRanker),
         "silhouette" => Box::new(silhouette::SilhouetteRanker { name: name.to_string(), points_per_instance: None }),
+        "pushability" => Box::new(pushability::PushabilityRanker),
         _ => {
             return Err(SettingError::new(
                 Setting::Rankers,

@@ -14,7 +14,8 @@
 //! * [`soft`]: soft-body leaves (blade calibration against the chain's sag, soft trials);
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
 //! * [`trials`]: queries, rankers, trials, per-query metrics and summaries;
-//! * [`compare`]: the same trials under several physics models, and their agreement.
+//! * [`compare`]: the same trials under several physics models, and their agreement;
+//! * [`push_labels`]: push-outcome labels, the single-push trials' gains stored per scene.
 
 pub mod compare;
 pub mod engine;
@@ -26,6 +27,7 @@ pub mod model;
 pub mod mujoco;
 pub mod physics;
 pub mod push;
+pub mod push_labels;
 pub mod robot;
 pub mod soft;
 pub mod trials;

@@ -133,11 +133,15 @@ pub struct TrainSettings {
     /// Training jitter σ, metres (absent: the preset's, 2 mm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jitter: Option<f64>,
+    /// What the rank head learns: `mass` (absent, the paper's) or `push` (the push labels'
+    /// gains; the cell's dataset needs `labels_push.json`, see `sgdor label --variant push`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rank_target: Option<String>,
 }
 
 impl Default for TrainSettings {
     fn default() -> Self {
-        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: None, jitter: None }
+        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: None, jitter: None, rank_target: None }
     }
 }
 
@@ -390,6 +394,9 @@ impl TrainSettings {
         }
         if let Some(jitter) = self.jitter {
             cfg.train.jitter = jitter;
+        }
+        if let Some(t) = &self.rank_target {
+            cfg.loss.rank_target = t.parse().map_err(|e| anyhow::anyhow!("field `train.rank_target`: {e}"))?;
         }
         cfg.validate()?;
         Ok(cfg)

@@ -3,12 +3,12 @@
 //! Rust-side work overlaps the previous step's libtorch work.
 
 use crate::dataset::manifest::read_manifest;
-use crate::dataset::scene_file::read_labels;
+use crate::dataset::scene_file::{read_labels, read_push_labels};
 use crate::dataset::{Manifest, ObservedScene, check_observations, load_scene, scene_dir_name};
-use crate::model::config::{ModelConfig, NUM_CLASSES};
+use crate::model::config::{ModelConfig, NUM_CLASSES, RankTarget};
 use crate::model::input::{Augment, SceneSource, sample_points, source_from_view};
 use crate::model::net::PreparedBatch;
-use crate::occlusion::LabelVariant;
+use crate::occlusion::{LabelVariant, SceneLabels};
 use crate::util::derive_seed;
 use anyhow::{Context, Result, bail};
 use rand::SeedableRng;
@@ -33,6 +33,34 @@ pub fn load_observed_sources(
     indices: &[u32],
     observation: Option<&str>,
 ) -> Result<Vec<Arc<SceneSource>>> {
+    load_target_sources(dir, manifest, indices, observation, RankTarget::Mass)
+}
+
+/// The labels the network trains on with the push rank target: the z-buffer labels the push
+/// labels were made from (union, potentials: the union and potential heads keep them), each
+/// candidate's `mass` replaced by its push relevance max(gain, 0) — 0 off the push queries and
+/// where the leaf was not pushed or its push failed — which is what the rank loss reads
+/// ([`crate::model::losses`]).
+pub fn push_target_labels(push: &SceneLabels) -> SceneLabels {
+    let mut l = push.without_push();
+    for (f, pf) in l.fruits.iter_mut().zip(&push.fruits) {
+        for (c, pc) in f.candidates.iter_mut().zip(&pf.candidates) {
+            c.mass = std::array::from_fn(|k| pc.push_relevance(k) as f32);
+        }
+    }
+    l
+}
+
+/// As [`load_observed_sources`], with the rank head's relevance `target`: the occlusion mass, or
+/// the push gains of `labels_push.json` ([`push_target_labels`]; they must have been made from
+/// the scene's current z-buffer labels).
+pub fn load_target_sources(
+    dir: &Path,
+    manifest: &Manifest,
+    indices: &[u32],
+    observation: Option<&str>,
+    target: RankTarget,
+) -> Result<Vec<Arc<SceneSource>>> {
     if !manifest.labels {
         // Labels may have been added later with `sgdor label DIR --variant zbuf`.
         let first =
@@ -53,7 +81,20 @@ pub fn load_observed_sources(
         .map(|&i| {
             let sd = dir.join("scenes").join(scene_dir_name(i));
             let loaded = load_scene(&sd)?;
-            let labels = read_labels(&sd, &loaded.file, LabelVariant::Zbuf)?;
+            let labels = match target {
+                RankTarget::Mass => read_labels(&sd, &loaded.file, LabelVariant::Zbuf)?,
+                RankTarget::Push => {
+                    let path = sd.join(LabelVariant::Push.file_name());
+                    if !path.is_file() {
+                        bail!(
+                            "{}: missing; rank_target = \"push\" trains on push labels: run `sgdor label {} --variant push` first",
+                            path.display(),
+                            dir.display()
+                        );
+                    }
+                    push_target_labels(&read_push_labels(&sd, &loaded.file)?)
+                }
+            };
             let seen = ObservedScene::load(&sd, &loaded.cloud, observation)?;
             Ok(Arc::new(
                 source_from_view(i, &loaded, &seen, Some(&labels)).with_context(|| format!("{}", sd.display()))?,
@@ -72,12 +113,22 @@ pub fn load_dataset(dir: &Path) -> Result<(Manifest, SceneSources, SceneSources)
 
 /// As [`load_dataset`], on observation `observation` of every scene (`None`: complete clouds).
 pub fn load_observed_dataset(dir: &Path, observation: Option<&str>) -> Result<(Manifest, SceneSources, SceneSources)> {
+    load_training_dataset(dir, observation, RankTarget::Mass)
+}
+
+/// As [`load_observed_dataset`], with the rank head's relevance `target`
+/// ([`load_target_sources`]).
+pub fn load_training_dataset(
+    dir: &Path,
+    observation: Option<&str>,
+    target: RankTarget,
+) -> Result<(Manifest, SceneSources, SceneSources)> {
     let m = read_manifest(dir)?;
     if m.split.train.is_empty() {
         bail!("{}: the training split is empty", dir.display());
     }
-    let train = load_observed_sources(dir, &m, &m.split.train, observation)?;
-    let val = load_observed_sources(dir, &m, &m.split.val, observation)?;
+    let train = load_target_sources(dir, &m, &m.split.train, observation, target)?;
+    let val = load_target_sources(dir, &m, &m.split.val, observation, target)?;
     Ok((m, train, val))
 }
 

@@ -15,6 +15,7 @@
 
 mod cumulative;
 mod execute;
+mod labels;
 mod measure;
 mod output;
 mod plan;
@@ -23,6 +24,7 @@ mod stats;
 
 use cumulative::*;
 use execute::*;
+pub(crate) use labels::{SceneTrials, scene_single_pushes};
 use measure::*;
 pub use output::{pairs_csv, queries_csv, summary_csv, summary_table, trials_csv, write_outputs};
 use plan::*;
