@@ -38,6 +38,14 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
     let file = read_scene_file(&sdir).unwrap();
     let back = read_push_labels(&sdir, &file).unwrap();
     assert_eq!(back.without_push(), labels.without_push());
+    for (a, b) in back.fruits.iter().flat_map(|f| &f.candidates).zip(labels.fruits.iter().flat_map(|f| &f.candidates)) {
+        for (x, y) in a.gain.unwrap().iter().zip(b.gain.unwrap()) {
+            assert!(
+                x.is_some() == y.is_some() && x.zip(y).is_none_or(|(x, y)| (x - y).abs() <= 1e-15),
+                "{y:?} read back as {x:?}"
+            );
+        }
+    }
 
     // The benchmark's own trials of the same queries: every push label is its trial's gain,
     // bit for bit, and every push query's settled union its trial's U before.
@@ -92,8 +100,10 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
         let n = row.ndcg3.unwrap();
         assert!((0.0..=1.0).contains(&n), "{row:?}");
     }
+    // (Against the labels as read back: serde_json, without its `float_roundtrip` feature, may
+    // read a 17-digit gain 1 ulp off the text.)
     for q in &eval.queries[0] {
-        let f = labels.fruit(q.fruit).unwrap();
+        let f = back.fruit(q.fruit).unwrap();
         for rc in &q.candidates {
             let c = f.candidates.iter().find(|c| c.leaf == rc.leaf).unwrap();
             assert_eq!(rc.gain, c.gain.unwrap()[q.direction].map_or(0.0, |g| g.max(0.0)));
@@ -117,7 +127,8 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
     }
     let o = sgdor(&["label", ds_s, "--variant", "ortho_j0", "--primitive", "hold"]);
     assert!(!o.status.success() && stderr(&o).contains("--primitive"), "{}", stderr(&o));
-    let o = sgdor(&["eval", ds_s, "--ranker", "oracle-mass", "--variant", "push", "--split", "all", "--out", "/dev/null"]);
+    let o =
+        sgdor(&["eval", ds_s, "--ranker", "oracle-mass", "--variant", "push", "--split", "all", "--out", "/dev/null"]);
     assert!(!o.status.success() && stderr(&o).contains("labels_push.json"), "{}", stderr(&o));
 }
 

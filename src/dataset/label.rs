@@ -18,7 +18,9 @@ use std::path::Path;
 /// Labels every scene of the dataset at `dir`; returns the number of scenes labelled.
 pub fn label_dataset(dir: &Path, variant: LabelVariant, progress: bool) -> Result<u32> {
     if variant == LabelVariant::Push {
-        anyhow::bail!("push labels are simulated: use `sim::push_labels::label_push_dataset` (sgdor label DIR --variant push)");
+        anyhow::bail!(
+            "push labels are simulated: use `sim::push_labels::label_push_dataset` (sgdor label DIR --variant push)"
+        );
     }
     let m = read_manifest(dir)?;
     let _lock = FolderLock::acquire(dir)?;

@@ -248,7 +248,9 @@ fn check_push_fields(f: &FruitLabels, push: bool) -> Result<(), String> {
                     return Err(format!("field `candidates[{j}].gain[{k}]`: {x} is not a gain in [-1, 1]"));
                 }
                 Some(_) if u[k].is_none() => {
-                    return Err(format!("field `candidates[{j}].gain[{k}]`: a gain where direction {k} is no push query"));
+                    return Err(format!(
+                        "field `candidates[{j}].gain[{k}]`: a gain where direction {k} is no push query"
+                    ));
                 }
                 _ => {}
             }

@@ -418,7 +418,13 @@ pub fn label_zbuffer_voxels(scene: &Scene, vs: &VoxelScene, params: &LabelParams
         })
         .collect();
     let fruits = setup.fruits.iter().zip(tallies.chunks(K)).map(|(f, t)| fruit_labels(f, t, params.eps_pot)).collect();
-    Ok(SceneLabels { variant: LabelVariant::Zbuf, voxel_size: params.voxel_size, eps_pot: params.eps_pot, fruits, push: None })
+    Ok(SceneLabels {
+        variant: LabelVariant::Zbuf,
+        voxel_size: params.voxel_size,
+        eps_pot: params.eps_pot,
+        fruits,
+        push: None,
+    })
 }
 
 /// The z-buffer's per-pixel occluders of fruit `fruit` along direction `k` (for `sgdor show`).

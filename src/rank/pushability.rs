@@ -35,9 +35,9 @@ pub fn swing(leaf: &[Vec3], stem: &[Vec3]) -> f64 {
         return 1.0;
     }
     let c = leaf.iter().copied().fold(Vec3::ZERO, |a, p| a + p) / leaf.len() as f32;
-    let (lo, hi) = leaf.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| {
-        (lo.min(*p), hi.max(*p))
-    });
+    let (lo, hi) = leaf
+        .iter()
+        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let size = (hi - lo).max_element() as f64;
     let lever = stem.iter().map(|s| (*s - c).length()).fold(f32::INFINITY, f32::min) as f64;
     if lever + size <= 0.0 { 1.0 } else { lever / (lever + size) }

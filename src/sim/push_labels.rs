@@ -18,8 +18,8 @@ use super::robot::{DEFAULT_TIP_LINK, Robot};
 use super::trials::{PushOptions, SceneTrials, scene_single_pushes};
 use crate::dataset::check::sha256_hex;
 use crate::dataset::manifest::read_manifest;
-use crate::dataset::scene_file::{read_labels, read_scene_file};
 use crate::dataset::scene_dir_name;
+use crate::dataset::scene_file::{read_labels, read_scene_file};
 use crate::error::{Setting, SettingError};
 use crate::occlusion::{K, LabelVariant, PushLabelInfo, SceneLabels};
 use crate::util::lock::FolderLock;
@@ -89,7 +89,7 @@ impl PushLabelOptions {
         o.robot = self.robot.clone();
         o.tip_link = self.tip_link.clone();
         o.push = self.push;
-        o.physics = self.physics.clone();
+        o.physics = self.physics;
         o.model = self.model;
         o.engines = self.engines.clone();
         o
@@ -101,14 +101,7 @@ impl PushLabelOptions {
         let robot_bytes = self.robot.as_ref().and_then(|p| std::fs::read(p).ok()).map(|b| sha256_hex(&b));
         let text = format!(
             "push-labels/1|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{}",
-            self.push,
-            self.physics,
-            self.model,
-            self.engines,
-            self.robot,
-            robot_bytes,
-            self.tip_link,
-            self.min_union
+            self.push, self.physics, self.model, self.engines, self.robot, robot_bytes, self.tip_link, self.min_union
         );
         sha256_hex(text.as_bytes())
     }
@@ -196,7 +189,8 @@ pub fn scene_push_labels(
 /// labels (a damaged or stale file is simply made again).
 fn up_to_date(sdir: &Path, fingerprint: &str) -> bool {
     let Ok(file) = read_scene_file(sdir) else { return false };
-    let (Ok(push), Ok(zbuf)) = (read_labels(sdir, &file, LabelVariant::Push), read_labels(sdir, &file, LabelVariant::Zbuf))
+    let (Ok(push), Ok(zbuf)) =
+        (read_labels(sdir, &file, LabelVariant::Push), read_labels(sdir, &file, LabelVariant::Zbuf))
     else {
         return false;
     };

@@ -141,7 +141,14 @@ pub struct TrainSettings {
 
 impl Default for TrainSettings {
     fn default() -> Self {
-        Self { enabled: false, preset: "cpu".into(), variant: "M0".into(), epochs: None, jitter: None, rank_target: None }
+        Self {
+            enabled: false,
+            preset: "cpu".into(),
+            variant: "M0".into(),
+            epochs: None,
+            jitter: None,
+            rank_target: None,
+        }
     }
 }
 

@@ -298,7 +298,8 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
         )
         .into());
     }
-    let (_manifest, train_set, val_all) = data::load_training_dataset(&opts.dataset, opts.observation.as_deref(), cfg.loss.rank_target)?;
+    let (_manifest, train_set, val_all) =
+        data::load_training_dataset(&opts.dataset, opts.observation.as_deref(), cfg.loss.rank_target)?;
     let val_set: Vec<Arc<SceneSource>> =
         if cfg.train.val_scenes == 0 { val_all } else { val_all.into_iter().take(cfg.train.val_scenes).collect() };
     let class_weights = match &state {
