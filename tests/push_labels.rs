@@ -115,7 +115,7 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
     for (args, needle) in [
         (vec!["--min-union", "2"], "--min-union"),
         (vec!["--min-union", "NaN"], "--min-union"),
-        (vec!["--max-push", "-1"], "--max-push"),
+        (vec!["--max-push=-1"], "--max-push"),
         (vec!["--primitive", "hold", "--backend", "rapier", "--leaf-model", "soft"], "primitive"),
     ] {
         let mut a = vec!["label", ds_s, "--variant", "push"];
