@@ -225,7 +225,13 @@ pub fn current_labels(
         .max_by(|a, b| a.mass[k].total_cmp(&b.mass[k]).then(b.leaf.cmp(&a.leaf)))
         .map(|l| l.leaf);
     f.dominant[k] = best;
-    SceneLabels { variant: labels.variant, voxel_size: labels.voxel_size, eps_pot: labels.eps_pot, fruits: vec![f] }
+    SceneLabels {
+        variant: labels.variant,
+        voxel_size: labels.voxel_size,
+        eps_pot: labels.eps_pot,
+        fruits: vec![f],
+        push: labels.push.clone(),
+    }
 }
 
 /// The initial state: the trial world, nothing moved, the settled view.
