@@ -46,7 +46,7 @@ fn a_copy_of_the_complete_cloud_plans_the_pushes_of_the_complete_scene() {
         // socket (nearest approach of leaf and stem points) within 2.7 mm of the true one.
         assert!((a.target - b.target).length() < 0.001, "{key:?}: target {:?} vs {:?}", a.target, b.target);
         assert!((a.sweep - b.sweep).length() < 0.05, "{key:?}: sweep {:?} vs {:?}", a.sweep, b.sweep);
-        assert!((a.pivot - b.pivot).length() < 0.005, "{key:?}: pivot {:?} vs {:?}", a.pivot, b.pivot);
+        assert!((a.pivot.unwrap() - b.pivot.unwrap()).length() < 0.005, "{key:?}: pivot {:?} vs {:?}", a.pivot, b.pivot);
         assert_eq!(a.d, b.d);
     }
 }
@@ -120,14 +120,14 @@ fn the_contact_is_planned_on_the_observed_part_of_the_leaf() {
     assert!(!on_tip.is_empty(), "leaf {leaf} is still seen, so still pushed");
     for (key, p) in on_tip {
         // The target is an observed point of the leaf, and the socket is unknown: the hold
-        // moves straight (pivot = the approach end), where the complete scene turns about it.
+        // moves straight (no pivot), where the complete scene turns about it.
         assert!((p.target - socket).length() > 0.04, "{key:?}: target {:?}", p.target);
         let observed =
             cloud.points.iter().zip(&cloud.instance).any(|(q, &i)| i == leaf && Vec3::from_array(*q) == p.target);
         assert!(observed, "{key:?}: the target is not an observed point");
-        assert_eq!(p.pivot, p.waypoints[1], "{key:?}");
+        assert_eq!(p.pivot, None, "{key:?}");
     }
-    assert_eq!(full.pivot, socket);
+    assert_eq!(full.pivot, Some(socket));
 }
 
 #[test]
