@@ -46,7 +46,12 @@ fn a_copy_of_the_complete_cloud_plans_the_pushes_of_the_complete_scene() {
         // socket (nearest approach of leaf and stem points) within 2.7 mm of the true one.
         assert!((a.target - b.target).length() < 0.001, "{key:?}: target {:?} vs {:?}", a.target, b.target);
         assert!((a.sweep - b.sweep).length() < 0.05, "{key:?}: sweep {:?} vs {:?}", a.sweep, b.sweep);
-        assert!((a.pivot.unwrap() - b.pivot.unwrap()).length() < 0.005, "{key:?}: pivot {:?} vs {:?}", a.pivot, b.pivot);
+        assert!(
+            (a.pivot.unwrap() - b.pivot.unwrap()).length() < 0.005,
+            "{key:?}: pivot {:?} vs {:?}",
+            a.pivot,
+            b.pivot
+        );
         assert_eq!(a.d, b.d);
     }
 }

@@ -132,7 +132,9 @@ impl Episode {
 }
 
 /// The outcome of one push from `state`: the state after it (`None` when it failed or had no
-/// plan) and its step record.
+/// plan) and its step record; `planner`: plan on the current observation, else on the settled
+/// complete geometry.
+#[allow(clippy::too_many_arguments)]
 fn push_leaf(
     s: &EpisodeScene,
     q: EpisodeQuery,
