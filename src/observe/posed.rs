@@ -5,7 +5,7 @@
 use super::camera::View;
 use super::run::{ObserveSettings, SceneObservation, observe_scene};
 use crate::cloud::PointCloud;
-use crate::plant::{Organ, OrganClass, OrganMesh, OrganParams, Scene};
+use crate::plant::{Organ, OrganMesh, Scene};
 use anyhow::{Result, bail};
 use parry3d::math::Vec3;
 
@@ -27,22 +27,7 @@ pub fn posed_scene(scene: &Scene, posed: &[Option<Vec<Vec3>>], occluder: Option<
     }
     if let Some(mesh) = occluder {
         let id = out.organs.len() as u32;
-        out.organs.push(Organ {
-            id,
-            class: OrganClass::Stem,
-            plant: u32::MAX,
-            parent: None,
-            socket: Vec3::ZERO,
-            skeleton: Vec::new(),
-            params: OrganParams::Stem {
-                height: 0.0,
-                base_radius: 0.0,
-                tip_radius: 0.0,
-                curvature: 0.0,
-                node_heights: Vec::new(),
-            },
-            mesh,
-        });
+        out.organs.push(Organ::foreign(id, mesh));
     }
     Ok(out)
 }

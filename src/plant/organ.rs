@@ -155,6 +155,28 @@ pub struct Organ {
 }
 
 impl Organ {
+    /// An organ that is no part of a plant but must sit in a scene's organ list: the robot's
+    /// finger in the push renders, an occluding mesh in a posed observation. Class stem (it
+    /// occludes, it is never a candidate), no plant, parent, socket or skeleton.
+    pub fn foreign(id: u32, mesh: OrganMesh) -> Self {
+        Organ {
+            id,
+            class: OrganClass::Stem,
+            plant: u32::MAX,
+            parent: None,
+            socket: Vec3::ZERO,
+            skeleton: Vec::new(),
+            params: OrganParams::Stem {
+                height: 0.0,
+                base_radius: 0.0,
+                tip_radius: 0.0,
+                curvature: 0.0,
+                node_heights: Vec::new(),
+            },
+            mesh,
+        }
+    }
+
     /// Area-weighted centroid of the complete mesh.
     pub fn centroid(&self) -> Vec3 {
         self.mesh.centroid()

@@ -16,7 +16,7 @@ use super::robot::Robot;
 use crate::cloud::sample::sample_organ;
 use crate::cloud::{CloudConfig, PointCloud};
 use crate::occlusion::{DirectionView, LabelParams, VoxelScene, zbuffer_view_along};
-use crate::plant::{Organ, OrganClass, OrganMesh, OrganParams, Scene};
+use crate::plant::{Organ, OrganClass, OrganMesh, Scene};
 use crate::util::derive_seed;
 use anyhow::Result;
 use parry3d::math::{Pose, Vec3};
@@ -114,22 +114,7 @@ impl Renderer {
     pub fn new(sim: &SimScene, robot: &Robot, cloud: &CloudConfig) -> Self {
         let n = sim.scene.organs.len() as u32;
         let mut scene = sim.scene.clone();
-        scene.organs.push(Organ {
-            id: n,
-            class: OrganClass::Stem,
-            plant: u32::MAX,
-            parent: None,
-            socket: Vec3::ZERO,
-            skeleton: Vec::new(),
-            params: OrganParams::Stem {
-                height: 0.0,
-                base_radius: 0.0,
-                tip_radius: 0.0,
-                curvature: 0.0,
-                node_heights: Vec::new(),
-            },
-            mesh: OrganMesh::default(),
-        });
+        scene.organs.push(Organ::foreign(n, OrganMesh::default()));
         let mut settled_points = Vec::with_capacity(n as usize);
         let mut settled_bounds = Vec::with_capacity(n as usize);
         for o in &sim.scene.organs {
