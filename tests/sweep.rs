@@ -297,3 +297,77 @@ fn training_sweep_evaluates_its_models_and_reports_table_ii() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("0 cells run, 2 already finished"));
     assert_eq!(before, std::fs::read(out.join("eval.csv")).unwrap());
 }
+
+/// Every file under `dir` (relative path, bytes), the lock file aside.
+fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<(PathBuf, Vec<u8>)> = walk(dir)
+        .into_iter()
+        .filter(|p| p.is_file() && p.file_name().is_some_and(|n| n != ".sgdor.lock"))
+        .map(|p| (p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Asserts two trees hold the same files with the same bytes, naming the first that differs.
+fn same_tree(a: &[(PathBuf, Vec<u8>)], b: &[(PathBuf, Vec<u8>)], what: &str) {
+    let names = |t: &[(PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
+    assert_eq!(names(a), names(b), "{what}: the file lists differ");
+    for ((p, x), (_, y)) in a.iter().zip(b) {
+        assert!(x == y, "{what}: {} differs", p.display());
+    }
+}
+
+/// The validation fraction a dataset's manifest records, as text.
+fn cell_manifest_val_fraction(ds: &Path) -> String {
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(ds.join("manifest.json")).unwrap()).unwrap();
+    m["val_fraction"].as_f64().unwrap().to_string()
+}
+
+#[test]
+fn cells_with_the_same_plants_share_one_dataset_equal_to_generating_it() {
+    use std::os::unix::fs::MetadataExt;
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("shared.toml");
+    // Two cells that differ only in the evaluated split: same plants, one generation.
+    std::fs::write(
+        &scenario,
+        "name = \"shared\"\nseed = 4\nscenes = 2\nrankers = [\"silhouette\"]\n[push]\nenabled = false\n[sweep]\n\"eval.split\" = [\"train\", \"all\"]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    sweep(&scenario, &out, &[]);
+    let (a, b) = (out.join("cells/0000/dataset"), out.join("cells/0001/dataset"));
+    let ta = tree(&a);
+    assert!(!ta.is_empty());
+    same_tree(&ta, &tree(&b), "cell 1's dataset against cell 0's");
+    let m = |p: &Path| std::fs::metadata(p.join("scenes/00000/cloud.ply")).unwrap();
+    assert_eq!(m(&a).ino(), m(&b).ino(), "cell 1's cloud is not a link to the shared one");
+    assert!(!out.join("datasets").exists(), "the shared cache is left behind");
+    // The shared dataset is the one `sgdor generate` makes with the cell's seed.
+    let cell: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("cells/0000/cell.json")).unwrap()).unwrap();
+    let seed = cell["seed"].as_u64().unwrap().to_string();
+    let alone = dir.path().join("alone");
+    let val = cell_manifest_val_fraction(&a);
+    let o = sgdor(&[
+        "generate",
+        "--scenes",
+        "2",
+        "--seed",
+        &seed,
+        "--val-fraction",
+        &val,
+        "--out",
+        alone.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    same_tree(&ta, &tree(&alone), "the shared dataset against `sgdor generate`");
+    // A cell made again later (its group's cache gone) regenerates the same data and outputs.
+    let before = finals(&out);
+    std::fs::remove_file(out.join("cells/0001/cell.json")).unwrap();
+    std::fs::remove_dir_all(&b).unwrap();
+    sweep(&scenario, &out, &[]);
+    same_tree(&ta, &tree(&b), "cell 1's dataset made again");
+    assert!(finals(&out) == before, "the final tables changed when cell 1 was made again");
+}

@@ -10,6 +10,7 @@ pub mod cells;
 pub mod rows;
 pub mod run;
 pub mod scenario;
+pub mod shared;
 
 pub use cells::{Cell, expand_cells};
 pub use run::{SweepOptions, merge_sweeps, run_sweep};

@@ -3,9 +3,10 @@
 use super::cells::{Cell, axis_label, expand_cells, value_text};
 use super::rows::{CellRow, EvalQueryRow, SweepSummaryRow, cell_columns, cell_values};
 use super::scenario::{Scenario, load_scenario, parse_scenario};
+use super::shared::SharedDatasets;
 use crate::dataset::SplitChoice;
 use crate::dataset::label::label_dataset;
-use crate::dataset::{GenerateOptions, GeneratorConfig, generate_dataset};
+use crate::dataset::{GenerateOptions, GeneratorConfig};
 use crate::error::{Setting, SettingError};
 use crate::metrics::Estimate;
 use crate::metrics::bootstrap_mean_ci95;
@@ -235,7 +236,7 @@ fn lock_sweep_folder(out: &Path) -> Result<FolderLock> {
 
 /// Generates, labels, observes (with `[observe]`) and evaluates one cell; writes its CSVs, then
 /// `cell.json` last.
-fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
+fn run_cell(cell: &Cell, out: &Path, shared: &SharedDatasets) -> Result<()> {
     let s = &cell.scenario;
     let dir = cell_dir(out, cell.index);
     reset_cell_dir(&dir)?;
@@ -252,7 +253,7 @@ fn run_cell(cell: &Cell, out: &Path) -> Result<()> {
         labels: true,
         progress: false,
     };
-    generate_dataset(&generate).with_context(|| format!("cell {}", cell.index))?;
+    shared.make(out, cell.index, &generate).with_context(|| format!("cell {}", cell.index))?;
     let observation = match &s.observation_section() {
         Some(o) => {
             let (opts, config) = o.options(ds.clone());
@@ -368,18 +369,23 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
+    let shared = SharedDatasets::new(&mine);
+    let run = |c: &Cell| -> Result<()> {
+        run_cell(c, &out, &shared)?;
+        shared.release(&out, c.index, |i| cell_done(&out, i))
+    };
     let work = || -> Result<()> {
         if scenario.train.enabled {
             // Training blocks on its own prefetch thread, which needs rayon's pool: run such cells
             // one after another from outside the pool (each training uses every core anyway).
             for c in &todo {
-                run_cell(c, &out)?;
+                run(c)?;
                 bar.inc(1);
             }
             return Ok(());
         }
         todo.par_iter().try_for_each(|c| {
-            let r = run_cell(c, &out);
+            let r = run(c);
             bar.inc(1);
             r
         })
