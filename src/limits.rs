@@ -53,6 +53,19 @@ pub fn push_trials(scenes: u32, rankers: usize, queries_per_scene: Option<usize>
     scenes as f64 * rankers as f64 * queries_per_scene.map_or(ALL_QUERIES_PER_SCENE, |q| q as f64)
 }
 
+/// Candidate leaves `greedy-sim` pushes per episode step, as estimated: about the mean number of
+/// candidates per fruit of the default canopy (6.5 on 120 scenes of seed 0).
+pub const GREEDY_PUSHES_PER_STEP: f64 = 7.0;
+
+/// Estimated pushes of closed-loop episodes over `scenes` scenes with `rankers` rankers and
+/// `greedy-sim`, `queries_per_scene` episodes each (0: every eligible query, taken as 50), at most
+/// `max_pushes` steps: each ranker pushes once per step, `greedy-sim` tries every remaining
+/// candidate ([`GREEDY_PUSHES_PER_STEP`]).
+pub fn episode_pushes(scenes: u32, rankers: usize, queries_per_scene: usize, max_pushes: usize) -> f64 {
+    let q = if queries_per_scene == 0 { ALL_QUERIES_PER_SCENE } else { queries_per_scene as f64 };
+    scenes as f64 * q * max_pushes as f64 * (rankers as f64 + GREEDY_PUSHES_PER_STEP)
+}
+
 /// Refuses `work` beyond [`WORK_BUDGET`] unless `allow_large`; `what` says what was estimated.
 pub fn check_budget(what: &str, work: f64, allow_large: bool) -> Result<(), String> {
     if work.is_finite() && (allow_large || work <= WORK_BUDGET) {

@@ -257,7 +257,7 @@ fn episode_outputs_are_identical_across_runs_and_thread_counts() {
     }
     assert_eq!(outs[0], outs[1], "episode outputs differ across runs / thread counts");
     let files: Vec<String> = outs[0].iter().map(|(p, _)| p.display().to_string()).collect();
-    for f in ["episodes.csv", "summary.csv", "pairs.csv", "success.png"] {
+    for f in ["episodes.csv", "outcomes.csv", "summary.csv", "pairs.csv", "success.png"] {
         assert!(files.iter().any(|x| x == f), "{f} missing from {files:?}");
     }
     let csv = String::from_utf8(outs[0].iter().find(|(p, _)| p.ends_with("episodes.csv")).unwrap().1.clone()).unwrap();

@@ -371,3 +371,64 @@ fn cells_with_the_same_plants_share_one_dataset_equal_to_generating_it() {
     same_tree(&ta, &tree(&b), "cell 1's dataset made again");
     assert!(finals(&out) == before, "the final tables changed when cell 1 was made again");
 }
+
+#[test]
+fn a_sweep_pools_its_cells_episodes_and_merge_carries_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("loop.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"loop\"\nseed = 11\nseeds = 2\nscenes = 1\nrankers = [\"oracle-exclusive\", \"random\"]\n[push]\nenabled = false\n[episode]\nmax_pushes = 2\nqueries_per_scene = 2\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = sweep(&scenario, &out, &[]);
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(printed.contains("episode_summary.csv"), "{printed}");
+    // episodes.csv: every cell's pushes, after the cell columns.
+    let steps = csv_maps(&out.join("episodes.csv"));
+    let cell_steps: usize =
+        (0..2).map(|c| csv_maps(&out.join(format!("cells/{c:04}/episode/episodes.csv"))).len()).sum();
+    assert_eq!(steps.len(), cell_steps);
+    assert!(steps.iter().all(|r| r.contains_key("cell") && r.contains_key("replicate")));
+    // episode_summary.csv pools the two replicate cells: its counts are their sums and its
+    // success@1 the episode-weighted mean of theirs.
+    let pooled = csv_maps(&out.join("episode_summary.csv"));
+    let cells: Vec<Vec<std::collections::HashMap<String, String>>> =
+        (0..2).map(|c| csv_maps(&out.join(format!("cells/{c:04}/episode/summary.csv")))).collect();
+    let num = |m: &std::collections::HashMap<String, String>, k: &str| m[k].parse::<f64>().unwrap();
+    for ranker in ["oracle-exclusive", "random", "greedy-sim"] {
+        let p = pooled.iter().find(|r| r["ranker"] == ranker).unwrap_or_else(|| panic!("{ranker} missing"));
+        assert_eq!(p["cells"], "2");
+        let per: Vec<&std::collections::HashMap<String, String>> =
+            cells.iter().map(|c| c.iter().find(|r| r["ranker"] == ranker).unwrap()).collect();
+        let n: f64 = per.iter().map(|r| num(r, "episodes")).sum();
+        assert_eq!(num(p, "episodes"), n);
+        assert!(n > 0.0, "no {ranker} episodes");
+        // (outcomes.csv rounds U to 6 decimals: the pooled means may differ by that rounding.)
+        for f in ["success@1", "pushes_to_reveal", "final_union"] {
+            let weighted: f64 = per.iter().map(|r| num(r, "episodes") * num(r, f)).sum::<f64>() / n;
+            assert!((num(p, f) - weighted).abs() < 2e-6, "{ranker} {f}: pooled {} vs {weighted}", p[f]);
+        }
+        assert!(num(p, "success@1") <= num(p, "success@2") + 1e-12);
+    }
+    let pairs = csv_maps(&out.join("episode_pairs.csv"));
+    assert!(
+        pairs
+            .iter()
+            .any(|r| r["ranker_a"] == "oracle-exclusive" && r["ranker_b"] == "random" && r["metric"] == "success")
+    );
+    assert!(out.join("episode_success.png").is_file());
+    // Shards merged give the same bytes.
+    let (s0, s1, merged) = (dir.path().join("s0"), dir.path().join("s1"), dir.path().join("merged"));
+    sweep(&scenario, &s0, &["--shard", "0/2"]);
+    sweep(&scenario, &s1, &["--shard", "1/2"]);
+    let o = sgdor(&["merge", s0.to_str().unwrap(), s1.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["episodes.csv", "episode_summary.csv", "episode_pairs.csv"] {
+        assert!(
+            std::fs::read(out.join(f)).unwrap() == std::fs::read(merged.join(f)).unwrap(),
+            "{f} differs after merge"
+        );
+    }
+}

@@ -59,6 +59,111 @@ pub struct StepRow {
     pub failure: String,
 }
 
+/// One row of `outcomes.csv`: one episode, also one that ended without a push (which has no
+/// row in `episodes.csv`). The summary and the pairs are computed from these, in a run and when
+/// a sweep pools its cells.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct OutcomeRow {
+    /// Ranker (or `greedy-sim`).
+    pub ranker: String,
+    /// What the rankers saw (`complete` or the observation's name).
+    pub observation: String,
+    /// Scene index.
+    pub scene: u32,
+    /// Fruit id.
+    pub fruit: u32,
+    /// Direction index.
+    pub direction: usize,
+    /// U of the settled state.
+    #[serde(with = "csv_fields::fixed6")]
+    pub u_start: f64,
+    /// Pushes made.
+    pub pushes: usize,
+    /// Why it ended (`revealed`, `max-pushes`, `no-candidate`).
+    pub stop: String,
+    /// U at the end.
+    #[serde(with = "csv_fields::fixed6")]
+    pub u_final: f64,
+    /// The largest peak force over its pushes, newtons.
+    #[serde(with = "csv_fields::fixed6")]
+    pub peak_force_n: f64,
+}
+
+impl OutcomeRow {
+    /// The outcome of `e`, seen through `observation`.
+    pub fn of(e: &Episode, observation: &str) -> Self {
+        Self {
+            ranker: e.ranker.clone(),
+            observation: observation.to_string(),
+            scene: e.scene,
+            fruit: e.fruit,
+            direction: e.direction,
+            u_start: e.u_start,
+            pushes: e.steps.len(),
+            stop: e.stop.name().to_string(),
+            u_final: e.u_final(),
+            peak_force_n: e.peak_force(),
+        }
+    }
+
+    /// Whether the fruit was revealed.
+    pub fn revealed(&self) -> bool {
+        self.stop == EpisodeStop::Revealed.name()
+    }
+
+    /// Pushes to reveal with failures counted as `max_pushes` + 1.
+    pub fn pushes_value(&self, max_pushes: usize) -> f64 {
+        if self.revealed() { self.pushes as f64 } else { (max_pushes + 1) as f64 }
+    }
+}
+
+/// Per picker in `names`, the figures of `summary.csv` over `outcomes`, each with the cluster
+/// (a scene; in a sweep a (cell, scene)) its interval resamples.
+pub fn summary_rows(names: &[String], outcomes: &[(u32, &OutcomeRow)], max_pushes: usize) -> Vec<SummaryRow> {
+    names
+        .iter()
+        .map(|n| {
+            let eps: Vec<(u32, &OutcomeRow)> = outcomes.iter().filter(|(_, o)| &o.ranker == n).copied().collect();
+            let of =
+                |f: &dyn Fn(&OutcomeRow) -> f64| -> Vec<(u32, f64)> { eps.iter().map(|(c, o)| (*c, f(o))).collect() };
+            SummaryRow {
+                ranker: n.clone(),
+                episodes: eps.len(),
+                success: (1..=max_pushes)
+                    .map(|j| scene_interval(&of(&|o| (o.revealed() && o.pushes <= j) as u8 as f64)))
+                    .collect(),
+                pushes_to_reveal: scene_interval(&of(&|o| o.pushes_value(max_pushes))),
+                final_union: scene_interval(&of(&|o| o.u_final)),
+                peak_force: scene_interval(&of(&|o| o.peak_force_n)),
+            }
+        })
+        .collect()
+}
+
+/// Paired statistics ([`PAIR_METRICS`]) between the pickers in `names` over `outcomes`, each
+/// with its cluster and its query key within the cluster's pairing.
+pub fn outcome_pairs<Q>(names: &[String], outcomes: &[(u32, Q, &OutcomeRow)], max_pushes: usize) -> Result<Vec<PairRow>>
+where
+    Q: Ord + Copy + std::fmt::Debug + Sync,
+{
+    let rankers: Vec<RankerQueries<Q, 2>> = names
+        .iter()
+        .map(|n| RankerQueries {
+            ranker: n.clone(),
+            queries: outcomes
+                .iter()
+                .filter(|(_, _, o)| &o.ranker == n)
+                .map(|(c, q, o)| QueryValues {
+                    scene: *c,
+                    query: *q,
+                    values: [o.revealed() as u8 as f64, o.pushes_value(max_pushes)],
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(pair_rows(&rankers, PAIR_METRICS, &PairedOptions::default())?)
+}
+
 /// Per ranker: the episode figures.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SummaryRow {
@@ -97,11 +202,6 @@ pub struct EpisodeOutput {
     pub seconds: f64,
 }
 
-/// Pushes to reveal with failures counted as N + 1.
-fn pushes_value(e: &Episode, n: usize) -> f64 {
-    e.pushes_to_reveal().map(|p| p as f64).unwrap_or((n + 1) as f64)
-}
-
 /// Mean of `values` (paired with their scenes) with a 95 % interval resampling whole scenes.
 pub fn scene_interval(values: &[(u32, f64)]) -> Option<MeanInterval> {
     let samples: Vec<PairedSample> = values.iter().map(|&(scene, a)| PairedSample { scene, a, b: 0.0 }).collect();
@@ -135,49 +235,14 @@ pub fn summarize(
     let before = episodes.len();
     episodes.retain(|e| !(e.steps.is_empty() && e.stop == EpisodeStop::Revealed));
     let revealed_at_start = (before - episodes.len()) / names.len().max(1);
-    let summary = names
-        .iter()
-        .map(|n| {
-            let eps: Vec<&Episode> = episodes.iter().filter(|e| &e.ranker == n).collect();
-            let of = |f: &dyn Fn(&Episode) -> f64| -> Vec<(u32, f64)> { eps.iter().map(|e| (e.scene, f(e))).collect() };
-            SummaryRow {
-                ranker: n.clone(),
-                episodes: eps.len(),
-                success: (1..=max_pushes)
-                    .map(|j| scene_interval(&of(&|e| e.pushes_to_reveal().is_some_and(|p| p <= j) as u8 as f64)))
-                    .collect(),
-                pushes_to_reveal: scene_interval(&of(&|e| pushes_value(e, max_pushes))),
-                final_union: scene_interval(&of(&|e| e.u_final())),
-                peak_force: scene_interval(&of(&|e| e.peak_force())),
-            }
-        })
-        .collect();
-    let rankers: Vec<RankerQueries<(u32, usize), 2>> = names
-        .iter()
-        .map(|n| RankerQueries {
-            ranker: n.clone(),
-            queries: episodes
-                .iter()
-                .filter(|e| &e.ranker == n)
-                .map(|e| QueryValues {
-                    scene: e.scene,
-                    query: (e.fruit, e.direction),
-                    values: [e.revealed() as u8 as f64, pushes_value(e, max_pushes)],
-                })
-                .collect(),
-        })
-        .collect();
-    let pairs = pair_rows(&rankers, PAIR_METRICS, &PairedOptions::default())?;
-    Ok(EpisodeOutput {
-        names,
-        observation: observation.unwrap_or_else(|| crate::observe::run::COMPLETE_CLOUD.to_string()),
-        max_pushes,
-        episodes,
-        revealed_at_start,
-        summary,
-        pairs,
-        seconds,
-    })
+    let observation = observation.unwrap_or_else(|| crate::observe::run::COMPLETE_CLOUD.to_string());
+    let outcomes: Vec<OutcomeRow> = episodes.iter().map(|e| OutcomeRow::of(e, &observation)).collect();
+    let clustered: Vec<(u32, &OutcomeRow)> = outcomes.iter().map(|o| (o.scene, o)).collect();
+    let summary = summary_rows(&names, &clustered, max_pushes);
+    let keyed: Vec<(u32, (u32, usize), &OutcomeRow)> =
+        outcomes.iter().map(|o| (o.scene, (o.fruit, o.direction), o)).collect();
+    let pairs = outcome_pairs(&names, &keyed, max_pushes)?;
+    Ok(EpisodeOutput { names, observation, max_pushes, episodes, revealed_at_start, summary, pairs, seconds })
 }
 
 /// The rows of `episodes.csv`.
@@ -243,6 +308,11 @@ pub fn summary_csv(out: &EpisodeOutput) -> Result<Vec<u8>> {
         w.write_record(&rec)?;
     }
     w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `outcomes.csv`: one row per episode.
+pub fn outcomes_csv(out: &EpisodeOutput) -> Result<Vec<u8>> {
+    to_csv(&out.episodes.iter().map(|e| OutcomeRow::of(e, &out.observation)).collect::<Vec<_>>())
 }
 
 /// `pairs.csv`.
@@ -312,6 +382,7 @@ pub fn summary_table(out: &EpisodeOutput) -> String {
 pub fn write_outputs(out_dir: &Path, out: &EpisodeOutput) -> Result<()> {
     let mut staged = crate::util::staged::StagedFiles::new();
     staged.stage_csv(&out_dir.join("episodes.csv"), &episodes_csv(out)?)?;
+    staged.stage_csv(&out_dir.join("outcomes.csv"), &outcomes_csv(out)?)?;
     staged.stage_csv(&out_dir.join("summary.csv"), &summary_csv(out)?)?;
     staged.stage_csv(&out_dir.join("pairs.csv"), &pairs_csv(out)?)?;
     staged.commit()

@@ -7,6 +7,7 @@
 //! cell order, so a resumed or sharded-then-merged sweep yields the same bytes as one clean run.
 
 pub mod cells;
+pub mod episodes;
 pub mod rows;
 pub mod run;
 pub mod scenario;

@@ -468,6 +468,13 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
                     std::fs::read(src.join(f)).with_context(|| format!("{}: cannot read", src.join(f).display()))?;
                 staged.stage(&dst.join(f), &bytes)?;
             }
+            for f in EPISODE_FILES {
+                let p = src.join("episode").join(f);
+                if p.is_file() {
+                    let bytes = std::fs::read(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+                    staged.stage(&dst.join("episode").join(f), &bytes)?;
+                }
+            }
         }
     }
     staged.stage(&out.join("scenario.toml"), text.as_bytes())?;
@@ -486,6 +493,9 @@ pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
 
 /// A finished cell's files; the push benchmark's three (`t…`, `q…`, `p…`) exist only where it ran.
 const CELL_FILES: [&str; 6] = ["eval.csv", "eval_queries.csv", "trials.csv", "queries.csv", "pairs.csv", "cell.json"];
+
+/// A finished cell's episode files (`episode/`, where the cell ran `[episode]`).
+const EPISODE_FILES: [&str; 4] = ["episodes.csv", "outcomes.csv", "summary.csv", "pairs.csv"];
 
 /// Per-query values of one ranker pooled over a group of cells.
 #[derive(Default)]
@@ -553,6 +563,8 @@ struct Gathered {
     scatter: [Vec<(f64, f64)>; 3],
     /// (ranker, axis values) → pooled queries.
     pools: PoolMap,
+    /// The cells' episodes, where they ran any.
+    episodes: Option<super::episodes::EpisodeTables>,
 }
 
 /// Reads every cell's CSVs from `dirs` (one folder per cell, in cell order); a missing, renamed
@@ -570,6 +582,7 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
         pushed: false,
         scatter: Default::default(),
         pools: BTreeMap::new(),
+        episodes: super::episodes::gather_episodes(cells, dirs)?,
     };
     for (c, dir) in cells.iter().zip(dirs) {
         let values: Vec<String> = c.axes.iter().map(|(_, v)| value_text(v)).collect();
@@ -660,7 +673,7 @@ fn write_finals(
     out: &Path,
     staged: &mut StagedFiles,
 ) -> Result<(String, SweepPlots)> {
-    let Gathered { axes, cells: cells_rows, eval, trials, queries, pushed, scatter, pools } = g;
+    let Gathered { axes, cells: cells_rows, eval, trials, queries, pushed, scatter, pools, episodes } = g;
     let columns = cell_columns(&axes);
     write_cell_rows(staged, &out.join("cells.csv"), &columns, &cells_rows)?;
     write_cell_rows(staged, &out.join("eval.csv"), &columns, &eval)?;
@@ -762,9 +775,16 @@ fn write_finals(
         staged.stage(&out.join("pairs.csv"), &pairs)?;
         table += &text;
     }
+    let mut plots = SweepPlots::default();
+    if let Some(e) = episodes {
+        let mut pickers = s.rankers.clone();
+        pickers.push(crate::episode::GREEDY_SIM.to_string());
+        let (text, charts) = super::episodes::write_episode_finals(&axes, &pickers, e, out, staged)?;
+        table += &text;
+        plots.lines.extend(charts);
+    }
 
     // Plots: pooled over every cell per ranker, then along each axis.
-    let mut plots = SweepPlots::default();
     let pooled = |r: &str, pick: PoolValues, filter: &dyn Fn(&[String]) -> bool| -> Vec<f64> {
         pools.iter().filter(|(k, _)| k.0 == r && filter(&k.1)).flat_map(|(_, p)| pick(p).iter().copied()).collect()
     };

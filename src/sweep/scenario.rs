@@ -488,7 +488,8 @@ impl TrainSettings {
 
 impl Scenario {
     /// Estimated work of one cell, in default-scene equivalents: generating its dataset
-    /// ([`crate::limits::dataset_work`]) plus its push trials ([`crate::limits::push_trials`]).
+    /// ([`crate::limits::dataset_work`]) plus its push trials ([`crate::limits::push_trials`])
+    /// plus its episodes' pushes ([`crate::limits::episode_pushes`]).
     pub fn work(&self) -> f64 {
         let generate = crate::limits::dataset_work(self.scenes, &self.plant, &self.cloud);
         let p = &self.push;
@@ -498,7 +499,13 @@ impl Scenario {
         } else {
             0.0
         };
-        generate + pushes
+        let e = &self.episode;
+        let episodes = if e.enabled {
+            crate::limits::episode_pushes(self.scenes, self.rankers.len(), e.queries_per_scene, e.max_pushes)
+        } else {
+            0.0
+        };
+        generate + pushes + episodes
     }
 
     /// The observation a cell makes and its rankers and model see (`observation` and
