@@ -27,16 +27,16 @@ pub struct EpisodeArgs {
     out: PathBuf,
     /// Observation whose views and settings are re-rendered on the current state at each step
     /// (default: the complete cloud of the current state; `complete` says so too).
-    #[arg(long)]
+    #[arg(long, value_name = "NAME")]
     observation: Option<String>,
     /// Pushes per episode at most.
     #[arg(long, default_value_t = DEFAULT_MAX_PUSHES)]
     max_pushes: usize,
     /// At most N scenes of the split (the first ones; default all).
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     scenes: Option<usize>,
     /// At most N queries per scene (evenly spaced over its eligible ones; default all).
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     queries: Option<usize>,
     /// Scenes to use.
     #[arg(long, default_value = "all", value_parser = one_of::<SplitChoice>(SplitChoice::ALL.map(|s| s.name())))]
