@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Paired per-query difference of two per-query CSVs, with a cluster bootstrap over scenes.
 
-    paired_delta.py CLEAN.csv STRESSED.csv RANKER [VARIANT] [RESAMPLES] [SEED]
+    paired_delta.py CLEAN.csv STRESSED.csv RANKER [VARIANT] [RESAMPLES] [SEED] [--stressed-ranker NAME]
 
 Both files hold per-query rows with columns ranker, scene, fruit, direction, ndcg3, r1 (a sweep
 cell's headerless eval_queries.csv, whose rows of other label variants than VARIANT, default
@@ -10,6 +10,8 @@ are not ranking queries). For the ranker's queries present in both (keyed by sce
 direction), prints mean STRESSED - CLEAN of NDCG@3 and R@1 with a 95 %
 percentile interval from resampling whole scenes, the method of src/metrics/paired.rs
 (`cluster_bootstrap_means`; the random stream differs, so the last digit may too). Needs numpy.
+With `--stressed-ranker NAME` the STRESSED side is ranker NAME's rows (two rankers compared on
+the same queries: pass one file twice).
 """
 
 import csv
@@ -46,10 +48,18 @@ def read(path: str, ranker: str, variant: str) -> dict:
 
 
 def main() -> None:
+    other = None
+    if "--stressed-ranker" in sys.argv:
+        i = sys.argv.index("--stressed-ranker")
+        if i + 1 >= len(sys.argv):
+            sys.exit("error: --stressed-ranker needs a ranker name")
+        other = sys.argv[i + 1]
+        del sys.argv[i : i + 2]
     if len(sys.argv) not in (4, 5, 6, 7):
         sys.exit(__doc__)
     variant = sys.argv[4] if len(sys.argv) > 4 else "zbuf"
-    clean, stressed = read(sys.argv[1], sys.argv[3], variant), read(sys.argv[2], sys.argv[3], variant)
+    clean = read(sys.argv[1], sys.argv[3], variant)
+    stressed = read(sys.argv[2], other or sys.argv[3], variant)
     resamples = int(sys.argv[5]) if len(sys.argv) > 5 else 2000
     seed = int(sys.argv[6]) if len(sys.argv) > 6 else 0
     common = sorted(set(clean) & set(stressed))
@@ -59,7 +69,8 @@ def main() -> None:
     index = {s: i for i, s in enumerate(scenes)}
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(scenes), size=(resamples, len(scenes)))
-    print(f"ranker {sys.argv[3]}: {len(common)} common queries on {len(scenes)} scenes "
+    who = f"{other} - {sys.argv[3]}" if other else f"ranker {sys.argv[3]}"
+    print(f"{who}: {len(common)} common queries on {len(scenes)} scenes "
           f"(only clean {len(clean) - len(common)}, only stressed {len(stressed) - len(common)})")
     for m, name in enumerate(["NDCG@3", "R@1"]):
         sums = np.zeros(len(scenes))
