@@ -10,6 +10,7 @@
 //! * [`leaf`]: leaf chains (segments from mesh part codes, masses, spring constants);
 //! * [`robot`]: URDF robots (tip collider, TCP, kinematic mount or gantry);
 //! * [`push`]: the push primitive (plan, kinematic trajectory, blow-up detection);
+//! * [`hold`]: the push-and-hold controller every engine runs (path, stop check, re-approach);
 //! * [`mujoco`] (cargo feature `mujoco`): the same scene as MJCF, stepped by MuJoCo 3.17;
 //! * [`soft`]: soft-body leaves (blade calibration against the chain's sag, soft trials);
 //! * [`measure`]: the z-buffer re-render of posed geometry (U before/after, finger occlusion);
@@ -19,6 +20,7 @@
 
 pub mod compare;
 pub mod engine;
+pub mod hold;
 pub mod leaf;
 pub mod local;
 pub mod measure;

@@ -26,6 +26,7 @@
 //! `hold` seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
+use super::hold::{HoldController, HoldStep};
 use super::measure::{Render, Renderer};
 use super::model::TrialRun;
 use super::physics::{DT, SimScene, World};
@@ -48,6 +49,10 @@ pub const CONTROL_HZ: f32 = 60.0;
 pub const CLEAR_SHARE: f64 = 0.01;
 /// Default leaf-safety force limit, newtons: see [`PushParams::max_force`].
 pub const DEFAULT_MAX_FORCE: f32 = 2.0;
+
+pub use super::hold::{
+    ARC_MAX_ANGLE, ARC_MIN_RADIUS, RADIAL_SHARE, REAIM_MAX, REAIM_MIN_TRAVEL, SLIP_MIN_DEG, SLIP_SPRING_BACK, SLIP_TIME,
+};
 
 /// How the finger pushes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -714,229 +719,10 @@ pub fn execute_hold(
     hold_on(sim, renderer, robot, world, plan, params, leaf, fruit)
 }
 
-/// Arcs shorter than this radius (view plane, finger start to the leaf's stem socket) are not
-/// followed: the finger then moves straight along the plan's sweep direction, metres.
-pub const ARC_MIN_RADIUS: f32 = 0.01;
-/// The longest arc the finger follows about the leaf's socket, radians: a quarter turn. A leaf
-/// swung further than that has left any fruit it covered away from its socket, or it has
-/// slipped: with a half turn, on the 54 pushes with exclusive ≥ 0.1 of 8 default scenes (seed
-/// 4242, 10 queries each), 4 more cleared but the 16 that still reached the end had slipped off
-/// and sprung back (gain / exclusive 0.12, against 0.40 for the 20 that reached the quarter turn),
-/// so gain / exclusive fell from 0.79 to 0.76 and Spearman(gain, exclusive) from 0.75 to 0.66.
-pub const ARC_MAX_ANGLE: f32 = std::f32::consts::FRAC_PI_2;
-
-/// Re-approaches a hold push may make after the pushed leaf slipped off the finger
-/// ([`HoldPath::reaim_start`]).
-pub const REAIM_MAX: u32 = 2;
-/// A leaf has slipped off the finger when the finger has not touched it for this long while
-/// it still covers the fruit and has sprung back below [`SLIP_SPRING_BACK`] of the largest joint
-/// angle of the pass, seconds.
-pub const SLIP_TIME: f32 = 1.0 / 30.0;
-/// See [`SLIP_TIME`]: share of the pass's largest joint angle the leaf has sprung back below.
-pub const SLIP_SPRING_BACK: f32 = 0.6;
-/// Joint angle a pass must have turned the leaf before a loss of contact counts as a slip,
-/// degrees (below it the finger has not yet reached the leaf).
-pub const SLIP_MIN_DEG: f32 = 5.0;
-/// A re-approach needs at least this much travel left of `max_push`, metres.
-pub const REAIM_MIN_TRAVEL: f32 = 0.02;
-
-/// Whether `q` lies in the triangle `t` (view-plane coordinates; either winding).
-fn in_triangle(q: (f32, f32), t: &[(f32, f32); 3]) -> bool {
-    let cross = |a: (f32, f32), b: (f32, f32)| (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0);
-    let (c0, c1, c2) = (cross(t[0], t[1]), cross(t[1], t[2]), cross(t[2], t[0]));
-    (c0 >= 0.0 && c1 >= 0.0 && c2 >= 0.0) || (c0 <= 0.0 && c1 <= 0.0 && c2 <= 0.0)
-}
-
-/// How fast the finger may move toward or away from the socket to follow the covering part of
-/// the leaf, as a share of its speed along the arc.
-pub const RADIAL_SHARE: f32 = 1.0;
-
-/// The finger's path of the hold primitive in the view plane of d_k, re-aimed as it goes.
-///
-/// * **Arc about the socket.** The finger moves perpendicular to the line from the pushed leaf's
-///   stem socket (its hinge, projected on the view plane) to the finger, turning the way the
-///   plan's sweep direction points: an arc about the socket. A leaf is a blade hinged at its
-///   socket: a finger moving on a straight line while the leaf swings about the socket slides
-///   outward along the blade until the blade slips off its side and springs back (84 of 196
-///   pushes of the straight version on seed 4242 stopped on `max-push` at gain/exclusive 0.15);
-///   on the arc the contact stays at the same distance from the hinge.
-/// * **Radius follows the covering part.** At every control tick ([`CONTROL_HZ`]) the stop check
-///   renders the posed leaf against the fruit; the centroid of the pixels it still covers
-///   ([`Renderer::leaf_cover_view`]) sets the arc's target radius (its distance from the socket
-///   in view), and the finger moves toward that radius at up to [`RADIAL_SHARE`] × `speed`
-///   while it goes on along the arc: it keeps pushing the part of the leaf that still hides the
-///   fruit (a tip that lags behind, a blade that bends at its inner joint).
-/// * Depth along d_k stays the plan's. The path ends after `max_push` of travel or a quarter
-///   turn ([`ARC_MAX_ANGLE`]) about the socket; with the socket within [`ARC_MIN_RADIUS`] of the
-///   start in view it is the plan's straight sweep, not re-aimed.
-/// * **Re-approach after a slip** ([`hold_on`], [`HoldPath::reaim_start`]): when the leaf has
-///   slipped off the finger and springs back while it still covers the fruit, the finger backs
-///   out, comes in again beside the posed leaf's edge behind its still-covering part,
-///   `contact_radius` deeper, and a new pass (a fresh quarter turn) goes on with the travel
-///   left.
-#[derive(Clone, Copy, Debug)]
-struct HoldPath {
-    /// Current tool point.
-    pos: Vec3,
-    /// View direction (unit).
-    d: Vec3,
-    /// View-plane basis.
-    uv: (Vec3, Vec3),
-    /// `Some((socket, axis))`: the leaf's socket and the signed rotation axis (±d_k).
-    arc: Option<(Vec3, Vec3)>,
-    /// Straight direction (no arc).
-    sweep: Vec3,
-    /// Arc radius the finger steers toward, metres.
-    radius_target: f32,
-    /// Angle turned about the socket, radians.
-    angle: f32,
-    /// Path length so far, metres.
-    travel: f32,
-    /// `max_push`.
-    max_travel: f32,
-}
-
-impl HoldPath {
-    fn new(plan: &PushPlan, params: &PushParams) -> Self {
-        Self::from_start(plan.pivot, plan.waypoints[1], plan.d, plan.sweep, 0.0, params.max_push, plan.d)
-    }
-
-    /// A path from `start` turning the way `sweep` points about `socket` (the plan's pivot;
-    /// `None`: straight), with `travel` already used of `max_travel` (a re-approach goes on with
-    /// the travel its earlier passes used).
-    fn from_start(
-        socket: Option<Vec3>,
-        start: Vec3,
-        d: Vec3,
-        sweep: Vec3,
-        travel: f32,
-        max_travel: f32,
-        view: Vec3,
-    ) -> Self {
-        let d = d.normalize();
-        let socket = socket.unwrap_or(start);
-        let rel = start - socket;
-        let r0 = rel - d * rel.dot(d);
-        let rho = r0.length();
-        let arc = (rho >= ARC_MIN_RADIUS).then(|| {
-            let axis = if d.cross(r0).dot(sweep) >= 0.0 { d } else { -d };
-            (socket, axis)
-        });
-        Self {
-            pos: start,
-            d,
-            // The view basis of the plan's own d_k (not re-normalised): the same basis as the
-            // stop check's renders.
-            uv: crate::occlusion::view::view_basis(view),
-            arc,
-            sweep,
-            radius_target: rho,
-            angle: 0.0,
-            travel,
-            max_travel,
-        }
-    }
-
-    /// Where a re-approach comes in again ([`REAIM_MAX`]), with the direction the new pass
-    /// turns: walking from the centroid `centroid` (view-plane u, v) of the part of the posed
-    /// leaf that still covers the fruit against the arc's tangent there, the last point on the
-    /// posed leaf's footprint (its triangles projected on the view plane), then `gap` beyond it:
-    /// beside the leaf's edge on the side the push comes from, as the plan's edge start is in
-    /// the settled scene. The depth is `deeper` behind the path's (a leaf that slipped past the
-    /// finger once at that depth does it again; on the tuning scenes, seed 4242, 8 scenes, 10
-    /// queries, going `contact_radius` deeper gave gain / exclusive 0.832 and Spearman 0.828
-    /// against 0.822 and 0.808 at the same depth), but not below `floor` (the plan's bound in
-    /// front of the fruit). `None` where the covering part is at the socket (no arc to follow).
-    #[allow(clippy::too_many_arguments)]
-    fn reaim_start(
-        &self,
-        sim: &SimScene,
-        leaf: u32,
-        posed: &[Vec3],
-        centroid: (f32, f32),
-        gap: f32,
-        voxel: f32,
-        deeper: f32,
-        floor: f32,
-    ) -> Option<(Vec3, Vec3)> {
-        let (u, v) = self.uv;
-        let depth = (self.pos.dot(self.d) - deeper).max(floor);
-        let c = u * centroid.0 + v * centroid.1 + self.d * depth;
-        let dir = match self.arc {
-            Some((socket, axis)) => {
-                let r = c - socket;
-                let r = r - self.d * r.dot(self.d);
-                if r.length() < ARC_MIN_RADIUS {
-                    return None;
-                }
-                axis.cross(r).normalize()
-            }
-            None => self.sweep,
-        };
-        // The posed leaf's footprint in view: its triangles projected on the view plane.
-        let faces = &sim.scene.organs.get(leaf as usize)?.mesh.faces;
-        let tris: Vec<[(f32, f32); 3]> = faces
-            .iter()
-            .filter_map(|f| {
-                let p = |i: u32| posed.get(i as usize).map(|q| (q.dot(u), q.dot(v)));
-                Some([p(f[0])?, p(f[1])?, p(f[2])?])
-            })
-            .collect();
-        let on = |q: (f32, f32)| tris.iter().any(|t| in_triangle(q, t));
-        let (du, dv) = (dir.dot(u), dir.dot(v));
-        let (mut last, mut t) = (0.0f32, 0.0f32);
-        while t < 0.5 {
-            t += 0.5 * voxel;
-            if on((centroid.0 - du * t, centroid.1 - dv * t)) {
-                last = t;
-            } else if t - last > 2.0 * voxel {
-                break;
-            }
-        }
-        Some((c - dir * (last + gap), dir))
-    }
-
-    /// Whether the path has ended (`max_push` of travel or [`ARC_MAX_ANGLE`] about the socket).
-    fn ended(&self) -> bool {
-        self.travel >= self.max_travel || self.angle >= ARC_MAX_ANGLE
-    }
-
-    /// Moves the tool point `ds` metres on along the path (toward the target radius too).
-    fn advance(&mut self, ds: f32) {
-        if self.ended() {
-            return;
-        }
-        let ds = ds.min(self.max_travel - self.travel);
-        self.travel += ds;
-        let Some((socket, axis)) = self.arc else {
-            self.pos += self.sweep * ds;
-            return;
-        };
-        let rel = self.pos - socket;
-        let depth = rel.dot(self.d);
-        let r = rel - self.d * depth;
-        let rho = r.length().max(ARC_MIN_RADIUS);
-        let turn = (ds / rho).min(ARC_MAX_ANGLE - self.angle);
-        self.angle += turn;
-        let step = RADIAL_SHARE * ds;
-        let new_rho = rho + (self.radius_target - rho).clamp(-step, step);
-        let r = (Rotation::from_axis_angle(axis, turn) * r) * (new_rho / rho);
-        self.pos = socket + self.d * depth + r;
-    }
-
-    /// Re-aims at the covering part of the leaf, centred at `centroid` (view-plane u, v).
-    fn aim(&mut self, centroid: (f32, f32)) {
-        let Some((socket, _)) = self.arc else { return };
-        let (u, v) = self.uv;
-        let (du, dv) = (centroid.0 - socket.dot(u), centroid.1 - socket.dot(v));
-        self.radius_target = (du * du + dv * dv).sqrt().max(ARC_MIN_RADIUS);
-    }
-}
-
 /// Push and hold until clear ([`Primitive::Hold`]) on `world` (the trial world, or the state a
-/// cumulative run left): the approach of the sweep, then the finger moves from the start beside
+/// cumulative run left), a thin loop over the engine-agnostic [`HoldController`]: the approach of the sweep, then the finger moves from the start beside
 /// the leaf edge at `speed` on an arc about the leaf's stem socket whose radius follows the part
-/// of the leaf that still covers the fruit ([`HoldPath`]);
+/// of the leaf that still covers the fruit (the [`HoldController`]'s path);
 /// every 1/[`CONTROL_HZ`] s it renders the pushed leaf alone, posed, against the fruit's settled
 /// silhouette ([`Renderer::leaf_cover`]) and stops once the leaf covers at most [`CLEAR_SHARE`]
 /// of it, once the travel reaches `max_push` (or a quarter turn about the socket), or once the
@@ -951,7 +737,7 @@ impl HoldPath {
 /// angle), the finger re-approaches, at most [`REAIM_MAX`] times and while at least
 /// [`REAIM_MIN_TRAVEL`] of `max_push` is left: it backs out along +d_k by `standoff`, moves
 /// across in front of the leaf and comes in again along −d_k at `approach_speed` to the start
-/// [`HoldPath::reaim_start`] finds on the posed leaf, and a new pass begins there (the
+/// the controller finds on the posed leaf, and a new pass begins there (the
 /// force limit holds during these moves; the stop check resumes with the pass). The travel of
 /// [`PushRun::travel`] counts the passes, not the moves between them.
 #[allow(clippy::too_many_arguments)]
@@ -974,50 +760,11 @@ pub fn hold_on(
     }
     let leaf_colliders: Vec<ColliderHandle> =
         sim.organ_parts[leaf as usize].iter().flat_map(|&p| sim.parts[p].colliders.iter().copied()).collect();
-    let approach = FingerPath::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed)], 0.0);
-    let approach_steps = approach.steps(DT);
-    let control_every = ((1.0 / CONTROL_HZ) / DT).round().max(1.0) as usize;
-    let mut path = HoldPath::new(plan, params);
+    let mut control = HoldController::new(sim, renderer, robot, plan, params, leaf, fruit, DT);
     let mut pipeline = PhysicsPipeline::new();
-    let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
-    let (mut leaf_impulse, mut other_impulse) = (0.0f32, 0.0f32);
-    let mut stop: Option<(StopReason, f32)> = None;
     let mut failure = None;
-    let mut step = 0usize;
-    let mut hold_left = (params.hold / DT).ceil() as usize;
-    // A scripted move (the approach, a re-approach): its path, the step it starts after, its
-    // steps; the pass it leads to waits in `next_path`.
-    let mut scripted = Some((approach, 0usize, approach_steps));
-    let mut next_path: Option<HoldPath> = None;
-    let mut reaims = 0u32;
-    let (mut pass_max_joint, mut last_leaf_contact) = (0.0f32, 0usize);
-    let slip_steps = (SLIP_TIME / DT).round().max(1.0) as usize;
-    // A re-approach goes no deeper than the plan's floor: `contact_radius` + 2 mm in front of
-    // the fruit's nearest point.
-    let fruit_front = renderer.points_of(fruit).iter().map(|p| p.dot(path.d)).fold(f32::NEG_INFINITY, f32::max);
-    let fruit_floor = fruit_front + robot.contact_radius + 0.002;
-    let reachable = |p: Vec3| match &robot.mount {
-        Mount::Gantry(g) => g.solve(robot.tip_pose(p, rot).translation).is_ok(),
-        _ => true,
-    };
     loop {
-        step += 1;
-        let tcp = match &scripted {
-            Some((p, first, n)) if step - first <= *n => p.tcp_at((step - first) as f32 * DT),
-            _ => {
-                if scripted.take().is_some() {
-                    if let Some(p) = next_path.take() {
-                        path = p;
-                    }
-                    pass_max_joint = 0.0;
-                    last_leaf_contact = step;
-                }
-                if stop.is_none() {
-                    path.advance(params.speed * DT);
-                }
-                path.pos
-            }
-        };
+        let tcp = control.next_target();
         if let Some(b) = world.bodies.get_mut(sim.robot_body) {
             b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
         }
@@ -1026,7 +773,7 @@ pub fn hold_on(
             failure = Some(reason);
             break;
         }
-        let (mut step_leaf, mut step_other) = (0.0f32, 0.0f32);
+        let mut obs = HoldStep::default();
         for &rc in &sim.robot_colliders {
             for pair in world.narrow.contact_pairs_with(rc) {
                 let imp = pair.total_impulse_magnitude();
@@ -1034,87 +781,33 @@ pub fn hold_on(
                     continue;
                 }
                 if leaf_colliders.contains(&pair.collider1) || leaf_colliders.contains(&pair.collider2) {
-                    step_leaf = step_leaf.max(imp);
-                    touched |= imp > 0.0;
+                    obs.leaf_impulse = obs.leaf_impulse.max(imp);
+                    obs.touched |= imp > 0.0;
                 } else {
-                    step_other = step_other.max(imp);
+                    obs.other_impulse = obs.other_impulse.max(imp);
                 }
             }
         }
-        max_impulse = max_impulse.max(step_leaf).max(step_other);
-        leaf_impulse = leaf_impulse.max(step_leaf);
-        other_impulse = other_impulse.max(step_other);
-        let joint_now = sim.max_joint_angle_deg(&world, leaf);
-        max_joint = max_joint.max(joint_now);
-        if scripted.is_none() {
-            pass_max_joint = pass_max_joint.max(joint_now);
-            if step_leaf > 0.0 {
-                last_leaf_contact = step;
-            }
-        }
-        if stop.is_some() {
-            hold_left = hold_left.saturating_sub(1);
-            if hold_left == 0 {
-                break;
-            }
-            continue;
-        }
-        if step_leaf / DT > params.max_force {
-            stop = Some((StopReason::MaxForce, path.travel));
-        } else if scripted.is_none() && step.is_multiple_of(control_every) {
-            let posed = sim.posed_vertices(&world, leaf);
-            let cover = renderer.leaf_cover_view(sim, leaf, &posed, fruit, plan.d);
-            let share = cover.as_ref().map(|c| c.share).unwrap_or(1.0);
-            let centroid = cover.as_ref().ok().and_then(|c| c.centroid);
-            // Slipped: the pass had turned the leaf, the finger has lost it, and it springs back.
-            let slipped = pass_max_joint >= SLIP_MIN_DEG
-                && step - last_leaf_contact >= slip_steps
-                && joint_now < SLIP_SPRING_BACK * pass_max_joint;
-            let reaim = if slipped && reaims < REAIM_MAX && path.max_travel - path.travel >= REAIM_MIN_TRAVEL {
-                let gap = robot.contact_radius + params.clearance;
-                let (voxel, deeper) = (renderer.params.voxel_size, robot.contact_radius);
-                centroid
-                    .and_then(|c| path.reaim_start(sim, leaf, &posed, c, gap, voxel, deeper, fruit_floor))
-                    .filter(|(start, _)| reachable(*start) && reachable(*start + path.d * params.standoff))
-            } else {
-                None
-            };
-            if share <= CLEAR_SHARE {
-                stop = Some((StopReason::Clear, path.travel));
-            } else if let Some((start, dir)) = reaim {
-                // Back out along +d_k, across in front of the leaf, and in again behind it.
-                reaims += 1;
-                let (up, over) = (path.pos + path.d * params.standoff, start + path.d * params.standoff);
-                let s = params.approach_speed;
-                let moves = FingerPath::new(&[(path.pos, 0.0), (up, s), (over, s), (start, s)], 0.0);
-                let n = moves.steps(DT);
-                scripted = Some((moves, step, n));
-                next_path =
-                    Some(HoldPath::from_start(plan.pivot, start, path.d, dir, path.travel, path.max_travel, plan.d));
-            } else if path.ended() {
-                stop = Some((StopReason::MaxPush, path.travel));
-            } else if let Some(c) = centroid {
-                path.aim(c);
-            }
-        }
-        if stop.is_some() && hold_left == 0 {
+        obs.joint_deg = sim.max_joint_angle_deg(&world, leaf);
+        if control.observe(obs, || sim.posed_vertices(&world, leaf)) {
             break;
         }
     }
     let robot_pose = *world.bodies[sim.robot_body].position();
     let final_joint_deg = sim.max_joint_angle_deg(&world, leaf);
+    let o = control.outcome();
     PushRun {
         world,
         failure,
-        max_impulse,
-        max_joint_deg: max_joint,
-        touched,
-        steps: step,
+        max_impulse: o.max_impulse,
+        max_joint_deg: o.max_joint_deg,
+        touched: o.touched,
+        steps: o.steps,
         robot_pose,
-        stop: stop.map(|s| s.0).unwrap_or(StopReason::MaxPush),
-        travel: stop.map(|s| s.1).unwrap_or(path.travel),
-        peak_force: leaf_impulse / DT,
-        peak_force_other: other_impulse / DT,
+        stop: o.stop,
+        travel: o.travel,
+        peak_force: o.peak_force,
+        peak_force_other: o.peak_force_other,
         final_joint_deg,
     }
 }
@@ -1153,21 +846,4 @@ pub fn retract(
 /// Robot pose at the end of a plan (for renders without a run).
 pub fn plan_end_pose(robot: &Robot, plan: &PushPlan) -> Pose {
     robot.tip_pose(plan.waypoints[2], plan.rotation)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::in_triangle;
-
-    #[test]
-    fn in_triangle_takes_either_winding_and_refuses_points_outside() {
-        let ccw = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)];
-        let cw = [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0)];
-        for t in [&ccw, &cw] {
-            assert!(in_triangle((0.25, 0.25), t));
-            assert!(in_triangle((0.5, 0.0), t), "a point on an edge is inside");
-            assert!(!in_triangle((0.6, 0.6), t));
-            assert!(!in_triangle((-0.1, 0.5), t));
-        }
-    }
 }
