@@ -1,12 +1,17 @@
 #![cfg(feature = "mujoco")]
 //! The MuJoCo backend against Rapier on the same plans: the single-leaf push gives the same
 //! gain, both settle onto the labelled geometry, trials are reproducible, a blow-up is a
-//! failure, and generated scenes compile. Their speed is a benchmark:
+//! failure, and generated scenes compile; push and hold clears the single leaf, stops a stiff
+//! one on the force limit and repeats bitwise. Their speed is a benchmark:
 //! `sgdor bench push --model rapier-chain --model mujoco-chain`.
 
+use parry3d::math::Vec3;
+use sgdor::cloud::{CloudConfig, sample_scene};
+use sgdor::occlusion::{LabelParams, label_zbuffer};
 use sgdor::plant::{PlantConfig, Scene, generate_scene};
+use sgdor::sim::measure::Renderer;
 use sgdor::sim::mujoco::{FingerDrive, MjOptions, MjScene, MjSettle};
-use sgdor::sim::push::{PushParams, execute};
+use sgdor::sim::push::{PushParams, StopReason, execute, plan_push};
 use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
 
 mod common;
@@ -161,4 +166,201 @@ fn mujoco_compiles_a_generated_scene() {
     // Every dynamic Rapier body and every stem has its MJCF body, plus the world and the finger.
     assert_eq!(m.nbody as usize, mj.layout().bodies.len() + 2);
     assert!(mj.mjcf().contains(r#"mocap="true""#));
+}
+
+/// The single-leaf scene (fruit 2, leaf 3) on `physics`, seen along the direction where the leaf
+/// hides most of the fruit alone, for push and hold: the sim, robot, renderer, view, the settled
+/// union there and the leaf's exclusive share.
+struct HoldCase {
+    sim: SimScene,
+    robot: Robot,
+    renderer: Renderer,
+    d: Vec3,
+    before: sgdor::sim::measure::Render,
+    exclusive: f64,
+}
+
+impl HoldCase {
+    fn new(physics: PhysicsOptions) -> Self {
+        let scene = one_leaf_scene();
+        let cfg = CloudConfig::default();
+        let cloud = sample_scene(&scene, &cfg);
+        let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
+        let f = &labels.fruits[0];
+        let leaf = &f.candidates[0];
+        let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+        let robot = Robot::finger().unwrap();
+        let sim = SimScene::build(&scene, &robot, &physics).unwrap();
+        let renderer = Renderer::new(&sim, &robot, &cfg);
+        let d = f.frame.direction(k);
+        let before = renderer.render(&sim, &sim.world, 2, d, None).unwrap();
+        Self { sim, robot, renderer, d, before, exclusive: leaf.exclusive[k] as f64 }
+    }
+
+    /// Pushes leaf 3 with the hold primitive in MuJoCo; returns the run and its gain.
+    fn hold(&self, mj: &MjScene, params: &PushParams) -> (TrialRun, f64) {
+        assert_eq!(params.primitive, sgdor::sim::Primitive::Hold);
+        let plan = plan_push(&self.renderer, &self.before, 2, self.d, 3, &self.robot, params).expect("leaf in view");
+        let run = mj.execute_hold(&self.sim, &self.renderer, &self.robot, &plan, params, 3, 2);
+        let after = self.renderer.render_posed(&self.sim, &run.posed, 2, self.d, Some(run.robot_pose)).unwrap();
+        let gain = self.before.union() - after.union();
+        (run, gain)
+    }
+}
+
+#[test]
+fn mujoco_push_and_hold_clears_a_single_leaf_for_any_max_push() {
+    let c = HoldCase::new(PhysicsOptions::default());
+    let mj = MjScene::build(&c.sim, &c.robot, &MjOptions::default()).unwrap();
+    for max_push in [0.1f32, 0.3] {
+        let params = PushParams { max_push, ..PushParams::default() };
+        let (run, gain) = c.hold(&mj, &params);
+        eprintln!(
+            "mujoco hold, max push {max_push}: exclusive {:.3}, gain {gain:.3}, stop {:?}, travel {:.1} mm, final joint {:?}°, peak force {:.3} N, {} steps",
+            c.exclusive,
+            run.stop,
+            run.travel * 1000.0,
+            run.final_joint_deg,
+            run.peak_force,
+            run.steps
+        );
+        assert!(run.failure.is_none(), "{:?}", run.failure);
+        assert_eq!(run.stop, StopReason::Clear, "max push {max_push}");
+        assert!(run.travel > 0.0 && run.travel < max_push, "travel {} for max push {max_push}", run.travel);
+        assert!(gain >= 0.9 * c.exclusive, "max push {max_push}: gain {gain:.3} < 0.9 × exclusive {:.3}", c.exclusive);
+        assert!(run.touched && run.peak_force > 0.0 && run.peak_force <= params.max_force);
+        assert!(run.final_joint_deg.is_some_and(|a| a > 5.0), "final joint {:?}", run.final_joint_deg);
+    }
+}
+
+#[test]
+fn mujoco_hold_stops_a_very_stiff_leaf_on_the_force_limit() {
+    // Springs a thousand times stiffer than the default leaf's, as in tests/push.rs.
+    let c = HoldCase::new(PhysicsOptions { leaf_sag_rad: 1e-4, ..PhysicsOptions::default() });
+    let mj = MjScene::build(&c.sim, &c.robot, &MjOptions::default()).unwrap();
+    let params = PushParams { max_force: 0.5, ..PushParams::default() };
+    let (run, _) = c.hold(&mj, &params);
+    eprintln!(
+        "mujoco stiff leaf: stop {:?}, travel {:.1} mm, peak force {:.3} N",
+        run.stop,
+        run.travel * 1000.0,
+        run.peak_force
+    );
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    assert_eq!(run.stop, StopReason::MaxForce);
+    assert!(run.peak_force > 0.5);
+}
+
+#[test]
+fn mujoco_hold_trials_are_bitwise_reproducible_across_runs_and_threads() {
+    let c = HoldCase::new(PhysicsOptions::default());
+    let mj = MjScene::build(&c.sim, &c.robot, &MjOptions::default()).unwrap();
+    let params = PushParams::default();
+    type Bits = (Vec<Option<Vec<[u32; 3]>>>, [u32; 4], StopReason, usize);
+    let bits = |r: &TrialRun| -> Bits {
+        (
+            r.posed
+                .iter()
+                .map(|p| {
+                    p.as_ref().map(|vs| vs.iter().map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]).collect())
+                })
+                .collect(),
+            [
+                r.max_joint_deg.to_bits(),
+                r.travel.to_bits(),
+                r.peak_force.to_bits(),
+                r.final_joint_deg.unwrap().to_bits(),
+            ],
+            r.stop,
+            r.steps,
+        )
+    };
+    let first = c.hold(&mj, &params).0;
+    assert!(first.failure.is_none() && first.posed.iter().any(|p| p.is_some()));
+    assert!(bits(&c.hold(&mj, &params).0) == bits(&first), "MuJoCo hold trial differs between runs");
+    use rayon::prelude::*;
+    let parallel: Vec<TrialRun> = (0..4).into_par_iter().map(|_| c.hold(&mj, &params).0).collect();
+    for r in &parallel {
+        assert!(bits(r) == bits(&first), "MuJoCo hold trial differs when run in parallel");
+    }
+}
+
+#[test]
+fn mujoco_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = common::dataset(t.path(), 2, 17);
+    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
+    let robot = Robot::finger().unwrap();
+    let params = PushParams::default();
+    let mut checked = 0;
+    for index in 0..2 {
+        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
+        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
+        let labels =
+            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
+        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
+        let r = Renderer::new(&sim, &robot, &cloud);
+        let mj = MjScene::build(&sim, &robot, &MjOptions::default()).unwrap();
+        // The first query of the scene with two leaves to push whose first push moves its leaf.
+        let found =
+            labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(|(f, k)| {
+                let d = f.frame.direction(k);
+                let before = r.render(&sim, &sim.world, f.fruit, d, None).ok()?;
+                let plans: Vec<(u32, sgdor::sim::PushPlan)> = f
+                    .candidates
+                    .iter()
+                    .filter_map(|c| plan_push(&r, &before, f.fruit, d, c.leaf, &robot, &params).map(|p| (c.leaf, p)))
+                    .take(2)
+                    .collect();
+                (f.union[k] >= 0.3 && plans.len() == 2).then_some((f.fruit, plans))
+            });
+        let Some((fruit, plans)) = found else { continue };
+        let [(a, pa), (b, pb)] = [plans[0], plans[1]];
+        let (first, state, _) = mj.push_cumulative(&mj.settled_state(), &sim, &r, &robot, &pa, &params, a, fruit);
+        assert!(first.failure.is_none(), "{:?}", first.failure);
+        let Some(held) = first.posed[a as usize].clone() else { continue };
+        let mut state = state.expect("a clean push hands its state on");
+        mj.clip(&sim, &mut state, a);
+        assert_eq!(state.clipped(), vec![a]);
+        let (second, _, step_drift) = mj.push_cumulative(&state, &sim, &r, &robot, &pb, &params, b, fruit);
+        assert!(second.failure.is_none(), "{:?}", second.failure);
+        assert!(second.touched, "the finger never touched the second leaf");
+        assert!(second.posed[b as usize].is_some(), "the second leaf did not move");
+        let end = second.posed[a as usize].as_ref().expect("the clipped leaf stays where it was pushed");
+        let drift = held.iter().zip(end).map(|(p, q)| (*p - *q).length()).fold(0.0f32, f32::max);
+        eprintln!(
+            "scene {index}: clipped leaf {a} at {:.4} mm from its held pose after leaf {b} was pushed (at most {:.4} mm within a step)",
+            drift * 1000.0,
+            step_drift * 1000.0
+        );
+        assert!(drift < 1e-3, "clipped leaf {a} moved {drift} m from its held pose");
+        assert!(step_drift < 1e-3, "clipped leaf {a} moved {step_drift} m within a step");
+        checked += 1;
+    }
+    assert!(checked > 0, "no query with two leaves to push in the test scenes");
+}
+
+#[test]
+fn mujoco_cumulative_pushes_give_the_same_bytes_on_one_thread_and_many() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = common::dataset(t.path(), 2, 17);
+    let run = |threads: &str, out: &str| {
+        let out = t.path().join(out);
+        let (d, o) = (ds.to_str().unwrap(), out.to_str().unwrap());
+        let args = ["--threads", threads, "push", d, "--ranker", "oracle-exclusive", "--ranker", "random"];
+        let r = common::sgdor(&[&args[..], &["--queries", "6", "--backend", "mujoco", "--out", o]].concat());
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        (std::fs::read(out.join("trials.csv")).unwrap(), std::fs::read(out.join("queries.csv")).unwrap())
+    };
+    let (one, many) = (run("1", "one"), run("2", "many"));
+    assert!(one == many, "MuJoCo trials or cumulative queries differ between thread counts");
+    // The cumulative columns are filled, and gain@k never needs a push that did not happen.
+    let mut r = csv::Reader::from_reader(one.1.as_slice());
+    let h = r.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap_or_else(|| panic!("no column {n}"));
+    let (g1, g3) = (col("gain1"), col("gain3"));
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    assert!(!rows.is_empty());
+    assert!(rows.iter().all(|x| !x[g3].is_empty()), "gain@3 empty on MuJoCo");
+    assert!(rows.iter().any(|x| x[g3].parse::<f64>().unwrap() > x[g1].parse::<f64>().unwrap()));
 }

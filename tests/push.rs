@@ -266,10 +266,6 @@ fn bad_input_gives_one_line_errors() {
     check(&["push", d, "--ranker", "random", "--out", o, "--max-push", "0"], "--max-push: 0 is outside (0, 0.5]");
     check(&["push", d, "--ranker", "random", "--out", o, "--max-force=-1"], "--max-force: -1 is outside (0, 100]");
     check(&["push", d, "--ranker", "random", "--out", o, "--primitive", "poke"], "--primitive");
-    check(
-        &["push", d, "--ranker", "random", "--out", o, "--primitive", "hold", "--leaf-model", "soft"],
-        "--primitive: hold: rapier-soft runs the sweep primitive only so far",
-    );
     check(&["push", d, "--ranker", "random", "--out", o, "--queries", "0"], "--queries: must be at least 1");
     check(&["push", d, "--ranker", "random:x", "--out", o], "--ranker: random:x: seed `x`");
     // A URDF without the named tip link, and one whose tip is a mesh.

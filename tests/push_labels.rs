@@ -116,7 +116,7 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
         (vec!["--min-union", "2"], "--min-union"),
         (vec!["--min-union", "NaN"], "--min-union"),
         (vec!["--max-push=-1"], "--max-push"),
-        (vec!["--primitive", "hold", "--backend", "rapier", "--leaf-model", "soft"], "primitive"),
+        (vec!["--primitive", "poke"], "--primitive"),
     ] {
         let mut a = vec!["label", ds_s, "--variant", "push"];
         a.extend(args);

@@ -170,3 +170,61 @@ fn soft_options_are_validated() {
     let run = none.execute(&c.sim, &c.robot, &c.plan, &c.params, LEAF, FRUIT);
     assert!(run.failure.as_deref().is_some_and(|f| f.contains("not calibrated")), "{:?}", run.failure);
 }
+
+/// Push and hold of the single leaf with a soft blade: (exclusive share, gain, run, again).
+fn soft_hold(max_push: f32) -> (f64, f64, TrialRun, TrialRun) {
+    use sgdor::cloud::{CloudConfig, sample_scene};
+    use sgdor::occlusion::{LabelParams, label_zbuffer};
+    use sgdor::sim::measure::Renderer;
+    let scene = one_leaf_scene();
+    let cfg = CloudConfig::default();
+    let cloud = sample_scene(&scene, &cfg);
+    let labels = label_zbuffer(&scene, &cloud, &LabelParams::new(0.004)).unwrap();
+    let f = &labels.fruits[0];
+    let leaf = &f.candidates[0];
+    let k = (0..18).max_by(|&a, &b| leaf.exclusive[a].total_cmp(&leaf.exclusive[b])).unwrap();
+    let robot = Robot::finger().unwrap();
+    let sim = SimScene::build(&scene, &robot, &PhysicsOptions::default()).unwrap();
+    let r = Renderer::new(&sim, &robot, &cfg);
+    let d = f.frame.direction(k);
+    let before = r.render(&sim, &sim.world, FRUIT, d, None).unwrap();
+    let params = PushParams { max_push, ..PushParams::default() };
+    assert_eq!(params.primitive, sgdor::sim::Primitive::Hold);
+    let plan = sgdor::sim::push::plan_push(&r, &before, FRUIT, d, LEAF, &robot, &params).expect("leaf in view");
+    let soft = SoftScene::build(&sim, &[LEAF], &SoftOptions::default()).unwrap();
+    let run = soft.execute_primitive(&sim, &r, &robot, &plan, &params, LEAF, FRUIT);
+    let again = soft.execute_primitive(&sim, &r, &robot, &plan, &params, LEAF, FRUIT);
+    let after = r.render_posed(&sim, &run.posed, FRUIT, d, Some(run.robot_pose)).unwrap();
+    (leaf.exclusive[k] as f64, before.union() - after.union(), run, again)
+}
+
+#[test]
+fn soft_push_and_hold_clears_a_single_leaf_and_repeats_bitwise() {
+    for max_push in [0.1f32, 0.3] {
+        let (excl, gain, run, again) = soft_hold(max_push);
+        eprintln!(
+            "soft hold, max push {max_push}: exclusive {excl:.3}, gain {gain:.3}, stop {:?}, travel {:.1} mm, final blade rotation {:?}°, peak force {:.3} N, {} steps",
+            run.stop,
+            run.travel * 1000.0,
+            run.final_joint_deg,
+            run.peak_force,
+            run.steps
+        );
+        assert!(run.failure.is_none(), "{:?}", run.failure);
+        assert_eq!(run.stop, sgdor::sim::StopReason::Clear, "max push {max_push}");
+        assert!(run.travel > 0.0 && run.travel < max_push);
+        assert!(gain >= 0.9 * excl, "max push {max_push}: gain {gain:.3} < 0.9 × exclusive {excl:.3}");
+        assert!(run.touched && run.peak_force > 0.0);
+        let bits = |r: &TrialRun| {
+            let posed: Vec<Option<Vec<[u32; 3]>>> = r
+                .posed
+                .iter()
+                .map(|p| {
+                    p.as_ref().map(|vs| vs.iter().map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]).collect())
+                })
+                .collect();
+            (posed, r.travel.to_bits(), r.peak_force.to_bits(), r.stop, r.steps)
+        };
+        assert!(bits(&run) == bits(&again), "soft hold trial differs between runs");
+    }
+}

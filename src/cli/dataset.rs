@@ -177,7 +177,7 @@ struct PushLabelFlags {
     /// Push queries need a labelled union of at least this (default 0.3).
     #[arg(long)]
     min_union: Option<f32>,
-    /// Push primitive: hold or sweep (default: the physics model's, hold for rapier-chain).
+    /// Push primitive: hold or sweep (default: hold).
     #[arg(long, value_parser = one_of::<Primitive>(Primitive::ALL.map(|p| p.name())))]
     primitive: Option<Primitive>,
     /// Physics engine (default rapier).

@@ -49,9 +49,8 @@ pub struct TrialArgs {
     #[arg(long, default_value = DEFAULT_TIP_LINK)]
     tip_link: String,
     /// Push primitive: hold (push and hold until the leaf clears the fruit in view, the force
-    /// limit or --max-push stops it) or sweep (v1: a straight sweep of --push-distance). Default:
-    /// hold for rapier-chain; sweep for the models that do not run hold yet (soft leaves, MuJoCo)
-    /// and for compare-backends.
+    /// limit or --max-push stops it; the default, for every physics model) or sweep (v1: a
+    /// straight sweep of --push-distance).
     #[arg(long, value_parser = one_of::<Primitive>(Primitive::ALL.map(|p| p.name())))]
     primitive: Option<Primitive>,
     /// Hold primitive: longest travel of the finger from its start beside the leaf, metres.
@@ -209,8 +208,8 @@ pub struct CompareArgs {
 impl CompareArgs {
     /// Runs the comparison, writes its CSVs and plots, prints its table.
     pub fn run(self) -> Result<()> {
-        // The sweep until every engine runs push and hold (MuJoCo and soft leaves do not yet).
-        let opts = self.trial.options(Primitive::Sweep)?;
+        // Every engine runs push and hold (one controller, `sim::hold`): the default everywhere.
+        let opts = self.trial.options(Primitive::Hold)?;
         let models = models_or_all(&self.models)?;
         let _lock = sgdor::util::lock::FolderLock::acquire(&self.trial.out)?;
         let c = compare_models(&opts, &models)?;

@@ -5,10 +5,15 @@
 
 use super::measure::Renderer;
 use super::model::{PhysicsModel, TrialRun};
+use super::physics::World;
 use super::physics::{SettleReport, SimScene};
-use super::push::{PushParams, PushPlan, execute_primitive};
+#[cfg(feature = "mujoco")]
+use super::push::Primitive;
+use super::push::{PushParams, PushPlan, clip_leaf, execute_primitive, push_on};
 use super::robot::Robot;
 use anyhow::{Context, Result};
+use std::any::Any;
+use std::sync::Arc;
 
 /// A physics engine prepared for one settled scene.
 pub trait Engine: Send + Sync {
@@ -20,7 +25,34 @@ pub trait Engine: Send + Sync {
 
     /// Runs `task` from the settled state and reports what it left.
     fn push(&self, task: &PushTask) -> TrialRun;
+
+    /// The state the cumulative runs of a query start from (`pushes`: every push the query
+    /// plans), or `None` where this engine runs no cumulative pushes (soft leaves).
+    fn cumulative_root(&self, sim: &SimScene, pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
+        let _ = (sim, pushes);
+        None
+    }
+
+    /// One push of a cumulative run: runs `task` from `state` (one this engine made) and clips
+    /// the pushed leaf where the push left it (an idealised second effector,
+    /// docs/design.md#cumulative-pushes); the run, and the state after it, `None` where the push
+    /// failed or the engine runs no cumulative pushes.
+    fn push_from(&self, state: &CumulativeState, task: &PushTask) -> (TrialRun, Option<CumulativeState>) {
+        let _ = state;
+        (
+            TrialRun {
+                failure: Some(format!("{} runs no cumulative pushes", self.model().label())),
+                ..self.push(task)
+            },
+            None,
+        )
+    }
 }
+
+/// An engine's state between the pushes of a cumulative run (what the earlier pushes left, their
+/// leaves clipped), opaque to the trials: each engine reads back its own (a Rapier `World`, a
+/// MuJoCo [`super::mujoco::MjState`]).
+pub type CumulativeState = Arc<dyn Any + Send + Sync>;
 
 /// One push to run: the settled scene, its renderer (for the hold primitive's stop check), the
 /// robot, the plan and its settings, the pushed leaf and the fruit it is pushed for.
@@ -58,6 +90,24 @@ impl Engine for RapierChain {
     fn push(&self, t: &PushTask) -> TrialRun {
         execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit).trial_run(t.sim)
     }
+
+    fn cumulative_root(&self, sim: &SimScene, pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
+        Some(Arc::new(sim.trial_world(pushes)))
+    }
+
+    fn push_from(&self, state: &CumulativeState, t: &PushTask) -> (TrialRun, Option<CumulativeState>) {
+        let Some(world) = state.downcast_ref::<World>() else {
+            return (TrialRun { failure: Some("not a Rapier state".to_string()), ..Default::default() }, None);
+        };
+        let run = push_on(t.sim, t.renderer, t.robot, world.clone(), t.plan, t.params, t.leaf, t.fruit);
+        let trial = run.trial_run(t.sim);
+        if run.failure.is_some() {
+            return (trial, None);
+        }
+        let mut world = run.world;
+        clip_leaf(t.sim, &mut world, t.leaf);
+        (trial, Some(Arc::new(world)))
+    }
 }
 
 impl Engine for super::soft::SoftScene {
@@ -70,7 +120,7 @@ impl Engine for super::soft::SoftScene {
     }
 
     fn push(&self, t: &PushTask) -> TrialRun {
-        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf, t.fruit)
+        self.execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit)
     }
 }
 
@@ -85,7 +135,26 @@ impl Engine for super::mujoco::MjScene {
     }
 
     fn push(&self, t: &PushTask) -> TrialRun {
-        self.execute(t.sim, t.robot, t.plan, t.params, t.leaf)
+        match t.params.primitive {
+            Primitive::Sweep => self.execute(t.sim, t.robot, t.plan, t.params, t.leaf),
+            Primitive::Hold => self.execute_hold(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit),
+        }
+    }
+
+    fn cumulative_root(&self, _sim: &SimScene, _pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
+        Some(Arc::new(self.settled_state()))
+    }
+
+    fn push_from(&self, state: &CumulativeState, t: &PushTask) -> (TrialRun, Option<CumulativeState>) {
+        let Some(state) = state.downcast_ref::<super::mujoco::MjState>() else {
+            return (TrialRun { failure: Some("not a MuJoCo state".to_string()), ..Default::default() }, None);
+        };
+        let (run, end, _) = self.push_cumulative(state, t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit);
+        let end = end.map(|mut s| {
+            self.clip(t.sim, &mut s, t.leaf);
+            Arc::new(s) as CumulativeState
+        });
+        (run, end)
     }
 }
 

@@ -468,7 +468,6 @@ impl HoldPath {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::in_triangle;
@@ -485,4 +484,3 @@ mod tests {
         }
     }
 }
-

@@ -213,14 +213,14 @@ impl PhysicsModel {
         format!("{}-{}", self.backend(), self.leaf_model())
     }
 
-    /// Whether this model runs `primitive`: the push-and-hold stop check is implemented for
-    /// Rapier's leaf chains only so far; every model runs the sweep.
+    /// Whether this model runs `primitive`: every model runs both (the push-and-hold controller,
+    /// [`super::hold::HoldController`], is one for all engines).
     pub fn runs(self, primitive: super::push::Primitive) -> bool {
-        self == PhysicsModel::RapierChain || primitive == super::push::Primitive::Sweep
+        let _ = (self, primitive);
+        true
     }
 
-    /// The primitive a run of this model uses unless told: push and hold where the model runs it,
-    /// else the sweep.
+    /// The primitive a run of this model uses unless told: push and hold (every model runs it).
     pub fn default_primitive(self) -> super::push::Primitive {
         if self.runs(super::push::Primitive::Hold) {
             super::push::Primitive::Hold
@@ -229,15 +229,18 @@ impl PhysicsModel {
         }
     }
 
+    /// Whether this model runs cumulative top-k pushes (its engine hands the state on from one
+    /// push to the next and clips a pushed leaf): the chain models; soft leaves not yet.
+    pub fn runs_cumulative(self) -> bool {
+        matches!(self, PhysicsModel::RapierChain | PhysicsModel::MujocoChain)
+    }
+
     /// Refuses a model that does not run `primitive`.
     pub fn check_primitive(self, primitive: super::push::Primitive) -> Result<(), SettingError> {
         if self.runs(primitive) {
             return Ok(());
         }
-        Err(SettingError::new(
-            Setting::Primitive,
-            format!("{primitive}: {} runs the sweep primitive only so far (use `sweep`)", self.label()),
-        ))
+        Err(SettingError::new(Setting::Primitive, format!("{primitive}: {} does not run this primitive", self.label())))
     }
 
     /// Every physics model this build can run.

@@ -64,6 +64,8 @@
 pub mod mjcf;
 pub mod trial;
 
+pub use trial::MjState;
+
 use crate::plant::OrganClass;
 use crate::sim::physics::{DT, SettleReport, SimScene};
 use crate::sim::robot::Robot;
@@ -172,6 +174,8 @@ pub struct MjScene {
     organ_bodies: Vec<Vec<usize>>,
     /// Per Rapier joint: qpos address of its ball quaternion.
     joint_qpos: Vec<usize>,
+    /// Per Rapier joint: qvel address of its three ball dofs.
+    joint_dof: Vec<usize>,
     finger_body: usize,
     /// Mocap index ([`FingerDrive::Mocap`]) or qpos/qvel addresses of its free joint.
     finger_mocap: Option<usize>,
@@ -251,16 +255,18 @@ impl MjScene {
                 (None, Some((model.jnt_qposadr()[j] as usize, model.jnt_dofadr()[j] as usize)))
             }
         };
-        let joint_qpos = mjcf
+        let (joint_qpos, joint_dof): (Vec<usize>, Vec<usize>) = mjcf
             .joints
             .iter()
             .map(|j| {
                 let id = model
                     .name_to_id(MjtObjBase::mjOBJ_JOINT, &j.name)
                     .with_context(|| format!("mujoco: joint {} missing", j.name))?;
-                Ok(model.jnt_qposadr()[id] as usize)
+                Ok((model.jnt_qposadr()[id] as usize, model.jnt_dofadr()[id] as usize))
             })
-            .collect::<Result<Vec<_>>>()?;
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .unzip();
         let organ_bodies =
             sim.organ_parts.iter().map(|ps| ps.iter().map(|&p| body_ids[mjcf.part_body[p]]).collect()).collect();
         // Spring references: Rapier's refined rest, to be refined for MuJoCo below.
@@ -276,6 +282,7 @@ impl MjScene {
             body_ids,
             organ_bodies,
             joint_qpos,
+            joint_dof,
             finger_body,
             finger_mocap,
             finger_free,

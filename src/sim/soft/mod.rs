@@ -30,10 +30,12 @@ use watch::*;
 
 use crate::plant::OrganClass;
 use crate::plant::mesh::PART_PETIOLE;
+use crate::sim::hold::{HoldController, HoldStep};
 use crate::sim::leaf::{self, LEAF_AREAL_DENSITY};
+use crate::sim::measure::Renderer;
 use crate::sim::model::TrialRun;
 use crate::sim::physics::{DT, FRICTION, G_FINGER, G_FRUIT, G_LEAF, G_STEM, GRAVITY, SimScene, World};
-use crate::sim::push::{MAX_LINEAR_SPEED, PushParams, PushPlan};
+use crate::sim::push::{MAX_LINEAR_SPEED, Primitive, PushParams, PushPlan, StopReason};
 use crate::sim::robot::{Mount, Robot};
 use anyhow::{Context, Result, bail};
 use parry3d::math::{Rotation, Vec3};
@@ -313,7 +315,27 @@ impl SoftScene {
         leaf: u32,
         fruit: u32,
     ) -> TrialRun {
-        self.run(sim, robot, plan, params, leaf, fruit, None).0
+        self.run(sim, None, robot, plan, params, leaf, fruit, None).0
+    }
+
+    /// [`Self::execute`] with `params.primitive`: the sweep, or push and hold until clear run by
+    /// the engine-agnostic [`HoldController`] Rapier's and MuJoCo's chains run, its stop check
+    /// rendering the pushed leaf as it is posed (the deformed blade's particles on the sprung
+    /// petiole); the contact force on the pushed leaf is the finger's largest contact impulse
+    /// per collider pair with the leaf's petiole and blade surface over the step, the joint angle
+    /// of the slip check the blade's largest normal rotation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn execute_primitive(
+        &self,
+        sim: &SimScene,
+        renderer: &Renderer,
+        robot: &Robot,
+        plan: &PushPlan,
+        params: &PushParams,
+        leaf: u32,
+        fruit: u32,
+    ) -> TrialRun {
+        self.run(sim, Some(renderer), robot, plan, params, leaf, fruit, None).0
     }
 
     /// [`Self::execute`], then the finger backs out as in [`crate::sim::push::retract`] and the scene
@@ -331,13 +353,14 @@ impl SoftScene {
         fruit: u32,
         settle: f32,
     ) -> (TrialRun, Option<f32>) {
-        self.run(sim, robot, plan, params, leaf, fruit, Some(settle))
+        self.run(sim, None, robot, plan, params, leaf, fruit, Some(settle))
     }
 
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
         sim: &SimScene,
+        renderer: Option<&Renderer>,
         robot: &Robot,
         plan: &PushPlan,
         params: &PushParams,
@@ -388,18 +411,39 @@ impl SoftScene {
         }
         let pushed = soft.iter().position(|&o| o == leaf);
         let mut watch = Watch::new(self, sim, &world, &soft, &handles, pushed);
-        let path =
-            [(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed), (plan.waypoints[2], params.speed)];
         let mut pipeline = PhysicsPipeline::new();
-        run.failure = drive(sim, &mut world, &mut pipeline, &filter, robot, rot, &path, params.hold, &mut watch);
+        let hold = renderer.filter(|_| params.primitive == Primitive::Hold);
+        if let Some(renderer) = hold {
+            let mut control = HoldController::new(sim, renderer, robot, plan, params, leaf, fruit, DT);
+            let posed = |w: &World| match pushed {
+                Some(i) => self.soft_vertices(sim, w, leaf, handles[i]),
+                None => sim.posed_vertices(w, leaf),
+            };
+            run.failure =
+                drive_hold(sim, &mut world, &mut pipeline, &filter, robot, rot, &mut control, &mut watch, &posed);
+            let o = control.outcome();
+            run.stop = o.stop;
+            run.travel = o.travel;
+            run.peak_force = o.peak_force;
+            run.peak_force_other = o.peak_force_other;
+            run.final_joint_deg = Some(watch.step.joint_deg);
+        } else {
+            let path = [
+                (plan.waypoints[0], 0.0),
+                (plan.waypoints[1], params.approach_speed),
+                (plan.waypoints[2], params.speed),
+            ];
+            run.failure = drive(sim, &mut world, &mut pipeline, &filter, robot, rot, &path, params.hold, &mut watch);
+            // The sweep: the whole path, no stop check.
+            run.stop = StopReason::SweepEnd;
+            run.travel = (plan.waypoints[2] - plan.waypoints[1]).length();
+            run.peak_force = watch.max_impulse / crate::sim::physics::DT;
+        }
         run.steps = watch.steps;
         run.max_impulse = watch.max_impulse;
         run.touched = watch.touched;
         run.max_joint_deg = watch.max_normal_deg;
         run.peak_stress = pushed.map(|_| watch.peak_stress * TEAR_SCALE);
-        // The sweep primitive (the only one soft leaves run): the whole path, no stop check.
-        run.travel = (plan.waypoints[2] - plan.waypoints[1]).length();
-        run.peak_force = watch.max_impulse / crate::sim::physics::DT;
         run.robot_pose = *world.bodies[sim.robot_body].position();
         run.posed = self.posed(sim, &world, &soft, &handles);
         let mut back_to_rest = None;
@@ -429,6 +473,26 @@ impl SoftScene {
         (run, back_to_rest)
     }
 
+    /// The mesh vertices of soft leaf `organ` (soft body `handle`) in `world`: petiole vertices
+    /// ride on the petiole body (segment 0), the blade is the particles.
+    fn soft_vertices(&self, sim: &SimScene, world: &World, organ: u32, handle: SoftBodyHandle) -> Vec<Vec3> {
+        let l = &self.leaves[self.by_organ[&organ]];
+        let sb = &world.soft[handle];
+        let pose = *world.bodies[sim.parts[sim.organ_parts[organ as usize][0]].body].position();
+        let mut v = sim.posed_vertices(&sim.world, organ);
+        for ((x, local), &seg) in
+            v.iter_mut().zip(&sim.local_vertices[organ as usize]).zip(&sim.vertex_part[organ as usize])
+        {
+            if seg == 0 {
+                *x = pose.transform_point(*local);
+            }
+        }
+        for (k, p) in l.vertices.iter().zip(sb.particle_positions()) {
+            v[*k as usize] = p;
+        }
+        v
+    }
+
     /// Per organ, its end-of-trial vertices if it moved.
     fn posed(&self, sim: &SimScene, world: &World, soft: &[u32], handles: &[SoftBodyHandle]) -> Vec<Option<Vec<Vec3>>> {
         let mut posed: Vec<Option<Vec<Vec3>>> = Vec::with_capacity(sim.scene.organs.len());
@@ -440,22 +504,7 @@ impl SoftScene {
                 let pose = *world.bodies[petiole].position();
                 let moved = pose != *sim.world.bodies[petiole].position()
                     || sb.particle_positions().zip(&l.rest).any(|(p, r)| p != *r);
-                posed.push(moved.then(|| {
-                    // Petiole vertices ride on the petiole body (segment 0); the blade is the
-                    // particles.
-                    let mut v = sim.posed_vertices(&sim.world, o.id);
-                    for ((x, local), &seg) in
-                        v.iter_mut().zip(&sim.local_vertices[o.id as usize]).zip(&sim.vertex_part[o.id as usize])
-                    {
-                        if seg == 0 {
-                            *x = pose.transform_point(*local);
-                        }
-                    }
-                    for (k, p) in l.vertices.iter().zip(sb.particle_positions()) {
-                        v[*k as usize] = p;
-                    }
-                    v
-                }));
+                posed.push(moved.then(|| self.soft_vertices(sim, world, o.id, handles[i])));
             } else {
                 posed.push(sim.organ_moved(world, &sim.world, o.id).then(|| sim.posed_vertices(world, o.id)));
             }

@@ -26,6 +26,10 @@ pub(super) struct Watch {
     pub(super) max_normal_deg: f32,
     pub(super) peak_stress: f32,
     pub(super) steps: usize,
+    /// The last step's largest finger contact impulse on the pushed leaf and on anything else,
+    /// whether the finger touched the pushed leaf in it, and the blade's largest normal rotation
+    /// after it (what the hold controller observes).
+    pub(super) step: HoldStep,
 }
 
 pub(super) fn normal(p: &[Vec3], t: &[u32; 3]) -> Vec3 {
@@ -73,6 +77,7 @@ impl Watch {
             max_normal_deg: 0.0,
             peak_stress: 0.0,
             steps: 0,
+            step: HoldStep::default(),
         }
     }
 
@@ -96,16 +101,23 @@ impl Watch {
                 }
             }
         }
+        self.step = HoldStep::default();
         for &rc in &self.robot_colliders {
             for pair in world.narrow.contact_pairs_with(rc) {
                 let imp = pair.total_impulse_magnitude();
+                let on_leaf =
+                    self.leaf_colliders.contains(&pair.collider1) || self.leaf_colliders.contains(&pair.collider2);
                 if imp.is_finite() {
                     self.max_impulse = self.max_impulse.max(imp);
+                    if on_leaf {
+                        self.step.leaf_impulse = self.step.leaf_impulse.max(imp);
+                    } else {
+                        self.step.other_impulse = self.step.other_impulse.max(imp);
+                    }
                 }
-                if imp > 0.0
-                    && (self.leaf_colliders.contains(&pair.collider1) || self.leaf_colliders.contains(&pair.collider2))
-                {
+                if imp > 0.0 && on_leaf {
                     self.touched = true;
+                    self.step.touched = true;
                 }
             }
         }
@@ -115,7 +127,9 @@ impl Watch {
             for (t, n0) in faces.iter().zip(normals) {
                 let n = normal(&p, t);
                 if n != Vec3::ZERO && *n0 != Vec3::ZERO {
-                    self.max_normal_deg = self.max_normal_deg.max(n.dot(*n0).clamp(-1.0, 1.0).acos().to_degrees());
+                    let deg = n.dot(*n0).clamp(-1.0, 1.0).acos().to_degrees();
+                    self.max_normal_deg = self.max_normal_deg.max(deg);
+                    self.step.joint_deg = self.step.joint_deg.max(deg);
                 }
             }
             for e in sb.edges() {
@@ -155,4 +169,34 @@ pub(super) fn drive(
         }
     }
     None
+}
+
+/// [`drive`] for push and hold: the TCP follows `control`'s targets, and after every step the
+/// controller sees what `watch` recorded and, at its control ticks, the pushed leaf posed by
+/// `posed` (the deformed blade on the petiole); stops when the controller's push is over.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn drive_hold(
+    sim: &SimScene,
+    world: &mut World,
+    pipeline: &mut PhysicsPipeline,
+    hooks: &dyn PhysicsHooks,
+    robot: &Robot,
+    rot: Rotation,
+    control: &mut HoldController,
+    watch: &mut Watch,
+    posed: &dyn Fn(&World) -> Vec<Vec3>,
+) -> Option<String> {
+    loop {
+        let tcp = control.next_target();
+        if let Some(b) = world.bodies.get_mut(sim.robot_body) {
+            b.set_next_kinematic_position(robot.tip_pose(tcp, rot));
+        }
+        world.step(pipeline, hooks);
+        if let Some(reason) = watch.record(world, pipeline) {
+            return Some(reason);
+        }
+        if control.observe(watch.step, || posed(world)) {
+            return None;
+        }
+    }
 }

@@ -4,12 +4,13 @@
 //! at step j it tries every remaining candidate from the state its first j − 1 pushes left and
 //! keeps the one that leaves the least union (docs/design.md#cumulative-pushes).
 //!
-//! Runs on the settled Rapier scene ([`crate::sim::model::PhysicsModel::RapierChain`]) only: the
-//! soft-leaf and MuJoCo engines rebuild their own state per push and have no clip yet.
+//! Runs on the engines that hand a state from one push to the next and clip a leaf
+//! ([`crate::sim::engine::Engine::push_from`]: Rapier's and MuJoCo's chains); soft leaves
+//! rebuild their world per push and have no clip yet.
 
 use super::*;
-use crate::sim::physics::World;
-use crate::sim::push::{PushParams, clip_leaf, push_on};
+use crate::sim::engine::{CumulativeState, Engine, PushTask};
+use crate::sim::push::PushParams;
 use crate::sim::robot::Robot;
 use anyhow::Result;
 
@@ -41,25 +42,23 @@ impl QueryCumulative {
 /// The state after one push of `ci` from `world`, with the union it leaves; `None` where the
 /// candidate has no plan (it covers nothing in view, so it is not pushed) or the push failed
 /// (the run then goes on from `world`, as if the push had not happened).
+#[allow(clippy::too_many_arguments)]
 fn push_from(
     work: &SceneWork,
+    engine: &dyn Engine,
     q: &Query,
     robot: &Robot,
     params: &PushParams,
-    world: &World,
+    state: &CumulativeState,
     ci: usize,
-) -> Result<Option<(World, f64)>> {
+) -> Result<Option<(CumulativeState, f64)>> {
     let Some((_, plan)) = q.plans.iter().find(|(c, _)| *c == ci) else { return Ok(None) };
     let leaf = q.candidates[ci].leaf;
-    let run = push_on(&work.sim, &work.renderer, robot, world.clone(), plan, params, leaf, q.fruit);
-    if run.failure.is_some() {
-        return Ok(None);
-    }
-    let trial = run.trial_run(&work.sim);
+    let task = PushTask { sim: &work.sim, renderer: &work.renderer, robot, plan, params, leaf, fruit: q.fruit };
+    let (trial, next) = engine.push_from(state, &task);
+    let Some(next) = next.filter(|_| trial.failure.is_none()) else { return Ok(None) };
     let after = work.renderer.render_posed(&work.sim, &trial.posed, q.fruit, q.d, Some(trial.robot_pose))?;
-    let mut world = run.world;
-    clip_leaf(&work.sim, &mut world, leaf);
-    Ok(Some((world, after.union())))
+    Ok(Some((next, after.union())))
 }
 
 /// Runs every pick sequence of `sequences` (candidate indices, at most 3 each) cumulatively, each
@@ -69,11 +68,13 @@ fn push_from(
 /// single-push trials' gains, but the pushes of length-1 prefixes are run again here: the
 /// single-push trials do not keep their worlds).
 ///
-/// Every sequence starts from one trial world made for all the query's planned pushes
-/// ([`crate::sim::physics::SimScene::trial_world`], in candidate order): the union of what any
-/// of the query's cumulative runs may push.
+/// Every sequence starts from one state made for all the query's planned pushes
+/// ([`Engine::cumulative_root`]; for Rapier the trial world of
+/// [`crate::sim::physics::SimScene::trial_world`], in candidate order: the union of what any
+/// of the query's cumulative runs may push).
 pub(super) fn cumulative_query(
     work: &SceneWork,
+    engine: &dyn Engine,
     q: &Query,
     robot: &Robot,
     params: &PushParams,
@@ -82,18 +83,23 @@ pub(super) fn cumulative_query(
 ) -> Result<QueryCumulative> {
     let pushes: Vec<(u32, &crate::sim::push::PushPlan)> =
         q.plans.iter().map(|(ci, p)| (q.candidates[*ci].leaf, p)).collect();
-    let root = work.sim.trial_world(&pushes);
+    let root = engine
+        .cumulative_root(&work.sim, &pushes)
+        .with_context(|| format!("{} runs no cumulative pushes", engine.model().label()))?;
     let u0 = q.before.union();
     let mut out = QueryCumulative::default();
     // Worlds after the prefixes of length 1 and 2 (a prefix of length 3 ends a sequence).
-    let mut worlds: HashMap<Vec<usize>, World> = HashMap::new();
-    let step = |prefix: &[usize], worlds: &mut HashMap<Vec<usize>, World>, out: &mut QueryCumulative| -> Result<()> {
+    let mut worlds: HashMap<Vec<usize>, CumulativeState> = HashMap::new();
+    let step = |prefix: &[usize],
+                worlds: &mut HashMap<Vec<usize>, CumulativeState>,
+                out: &mut QueryCumulative|
+     -> Result<()> {
         if out.u_after.contains_key(prefix) {
             return Ok(());
         }
         let Some((last, head)) = prefix.split_last() else { return Ok(()) };
         let (from, u_from) = if head.is_empty() { (&root, u0) } else { (&worlds[head], out.u_after[head]) };
-        let (world, u) = match push_from(work, q, robot, params, from, *last)? {
+        let (world, u) = match push_from(work, engine, q, robot, params, from, *last)? {
             Some(next) => next,
             None => (from.clone(), u_from),
         };

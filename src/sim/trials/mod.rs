@@ -273,9 +273,9 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
             per_query[wi][qi].insert(ci, (t.gain, t.u_after));
         }
     }
-    // Cumulative top-k pushes (Rapier chains only: see `cumulative`).
+    // Cumulative top-k pushes (the chain models: see `cumulative`).
     let t2 = std::time::Instant::now();
-    let cumulative: Vec<Vec<Option<QueryCumulative>>> = if model == PhysicsModel::RapierChain {
+    let cumulative: Vec<Vec<Option<QueryCumulative>>> = if model.runs_cumulative() {
         let query_jobs: Vec<(usize, usize)> =
             works.iter().enumerate().flat_map(|(wi, w)| (0..w.queries.len()).map(move |qi| (wi, qi))).collect();
         let bar = if opts.progress {
@@ -291,9 +291,12 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
                 let sequences: Vec<Vec<usize>> =
                     q.scores.iter().map(|s| ranker_order(q, Some(s), gains).into_iter().take(3).collect()).collect();
                 let greedy_first = ranker_order(q, None, gains).first().copied();
-                let c = cumulative_query(w, q, robot, &opts.push, &sequences, greedy_first).with_context(|| {
-                    format!("scene {} fruit {} direction {}: cumulative pushes", w.index, q.fruit, q.k)
-                });
+                let c = w
+                    .engine(model)
+                    .and_then(|e| cumulative_query(w, e, q, robot, &opts.push, &sequences, greedy_first))
+                    .with_context(|| {
+                        format!("scene {} fruit {} direction {}: cumulative pushes", w.index, q.fruit, q.k)
+                    });
                 bar.inc(1);
                 c
             })

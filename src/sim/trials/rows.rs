@@ -108,7 +108,7 @@ pub struct QueryRow {
     pub picks: Vec<u32>,
     /// gain@1..3: U before − U after the ranker's first k picks pushed in order on one world,
     /// each pushed leaf clipped where its push left it (`None` for k ≥ 2 where the physics model
-    /// runs no cumulative pushes: soft leaves, MuJoCo; gain@1 is always there).
+    /// runs no cumulative pushes: soft leaves; gain@1 is always there).
     pub gain: [Option<f64>; 3],
     /// best@1..3: the best single push (each from the settled scene) among the first k picks.
     pub best: [f64; 3],
@@ -182,7 +182,7 @@ pub struct PushOutput {
     pub setup_seconds: f64,
     /// Seconds spent in the single-push trials (physics + re-render).
     pub trial_seconds: f64,
-    /// Seconds spent in the cumulative top-k pushes (Rapier chains only; 0 otherwise).
+    /// Seconds spent in the cumulative top-k pushes (the chain models; 0 for soft leaves).
     pub cumulative_seconds: f64,
     /// Trials that blew up or were unreachable.
     pub failures: usize,
