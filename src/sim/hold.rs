@@ -4,7 +4,7 @@
 //! largest contact impulse on the pushed leaf and on anything else, whether it touched the leaf,
 //! the leaf's largest joint angle) to [`HoldController::observe`], with a function that poses the
 //! pushed leaf's mesh for the stop check (called only at the control ticks, [`CONTROL_HZ`]). The
-//! controller decides everything else: the path ([`HoldPath`], an arc about the leaf's socket
+//! controller decides everything else: the path (`HoldPath`, an arc about the leaf's socket
 //! re-aimed at the part still covering the fruit), the re-approach after a slip, the stop
 //! (clear, `max_push`, `max_force`), the hold, and what is recorded ([`HoldOutcome`]).
 //!
@@ -53,7 +53,7 @@ pub struct HoldOutcome {
 }
 
 /// The push-and-hold controller of one push (see the module docs and [`super::push::hold_on`]
-/// for the behaviour): the approach of the sweep, then passes along [`HoldPath`] with the stop
+/// for the behaviour): the approach of the sweep, then passes along `HoldPath` with the stop
 /// check every 1/[`CONTROL_HZ`] s, re-approaches after a slip, and the hold.
 pub struct HoldController<'a> {
     sim: &'a SimScene,
@@ -261,7 +261,7 @@ pub const ARC_MIN_RADIUS: f32 = 0.01;
 pub const ARC_MAX_ANGLE: f32 = std::f32::consts::FRAC_PI_2;
 
 /// Re-approaches a hold push may make after the pushed leaf slipped off the finger
-/// ([`HoldPath::reaim_start`]).
+/// (`HoldPath::reaim_start`).
 pub const REAIM_MAX: u32 = 2;
 /// A leaf has slipped off the finger when the finger has not touched it for this long while
 /// it still covers the fruit and has sprung back below [`SLIP_SPRING_BACK`] of the largest joint

@@ -186,7 +186,7 @@ impl MjScene {
         plan: &PushPlan,
         leaf: u32,
         from: Option<&MjState>,
-    ) -> Result<Prepared<'_>, TrialRun> {
+    ) -> Result<Prepared<'_>, Box<TrialRun>> {
         let rot = plan.rotation;
         let end_pose = robot.tip_pose(plan.waypoints[2], rot);
         let n_organs = sim.scene.organs.len();
@@ -194,23 +194,28 @@ impl MjScene {
         if let Mount::Gantry(g) = &robot.mount {
             for w in plan.waypoints {
                 if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
-                    return Err(TrialRun { failure: Some(format!("unreachable: {e}")), ..unmoved() });
+                    return Err(Box::new(TrialRun { failure: Some(format!("unreachable: {e}")), ..unmoved() }));
                 }
             }
         }
         if sim.scene.organs.len() != self.organ_bodies.len() {
-            return Err(TrialRun {
+            return Err(Box::new(TrialRun {
                 failure: Some(format!(
                     "mujoco: scene has {} organs, the compiled model {}",
                     n_organs,
                     self.organ_bodies.len()
                 )),
                 ..unmoved()
-            });
+            }));
         }
         let mut data = match self.model.try_make_data() {
             Ok(d) => d,
-            Err(e) => return Err(TrialRun { failure: Some(format!("mujoco: allocating MjData: {e}")), ..unmoved() }),
+            Err(e) => {
+                return Err(Box::new(TrialRun {
+                    failure: Some(format!("mujoco: allocating MjData: {e}")),
+                    ..unmoved()
+                }));
+            }
         };
         let (qpos, qvel) = match from {
             Some(s) => (&s.qpos, &s.qvel),
@@ -383,7 +388,7 @@ impl MjScene {
         let Prepared { mut data, start, leaf_bodies, leaf_joints, geom_body } =
             match self.prepare(sim, robot, plan, leaf, from) {
                 Ok(p) => p,
-                Err(run) => return (run, None, 0.0),
+                Err(run) => return (*run, None, 0.0),
             };
         let mut drift = 0.0f32;
         // The same trajectory and step count as Rapier's push::drive.
@@ -476,7 +481,7 @@ impl MjScene {
         let Prepared { mut data, start, leaf_bodies, leaf_joints, geom_body } =
             match self.prepare(sim, robot, plan, leaf, from) {
                 Ok(p) => p,
-                Err(run) => return (run, None, 0.0),
+                Err(run) => return (*run, None, 0.0),
             };
         let mut drift = 0.0f32;
         let dt = self.opts.timestep as f32;
