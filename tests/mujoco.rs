@@ -12,7 +12,7 @@ use sgdor::plant::{PlantConfig, Scene, generate_scene};
 use sgdor::sim::measure::Renderer;
 use sgdor::sim::mujoco::{FingerDrive, MjOptions, MjScene, MjSettle};
 use sgdor::sim::push::{PushParams, StopReason, execute, plan_push};
-use sgdor::sim::{PhysicsOptions, Robot, SimScene, TrialRun};
+use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene, TrialRun};
 
 mod common;
 use common::{one_leaf_case, one_leaf_scene};
@@ -201,7 +201,15 @@ impl HoldCase {
     fn hold(&self, mj: &MjScene, params: &PushParams) -> (TrialRun, f64) {
         assert_eq!(params.primitive, sgdor::sim::Primitive::Hold);
         let plan = plan_push(&self.renderer, &self.before, 2, self.d, 3, &self.robot, params).expect("leaf in view");
-        let run = mj.execute_hold(&self.sim, &self.renderer, &self.robot, &plan, params, 3, 2);
+        let run = mj.execute_hold(&PushTask {
+            sim: &self.sim,
+            renderer: &self.renderer,
+            robot: &self.robot,
+            plan: &plan,
+            params,
+            leaf: 3,
+            fruit: 2,
+        });
         let after = self.renderer.render_posed(&self.sim, &run.posed, 2, self.d, Some(run.robot_pose)).unwrap();
         let gain = self.before.union() - after.union();
         (run, gain)
@@ -316,13 +324,19 @@ fn mujoco_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_
             });
         let Some((fruit, plans)) = found else { continue };
         let [(a, pa), (b, pb)] = [plans[0], plans[1]];
-        let (first, state, _) = mj.push_cumulative(&mj.settled_state(), &sim, &r, &robot, &pa, &params, a, fruit);
+        let (first, state, _) = mj.push_cumulative(
+            &mj.settled_state(),
+            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
+        );
         assert!(first.failure.is_none(), "{:?}", first.failure);
         let Some(held) = first.posed[a as usize].clone() else { continue };
         let mut state = state.expect("a clean push hands its state on");
         mj.clip(&sim, &mut state, a);
         assert_eq!(state.clipped(), vec![a]);
-        let (second, _, step_drift) = mj.push_cumulative(&state, &sim, &r, &robot, &pb, &params, b, fruit);
+        let (second, _, step_drift) = mj.push_cumulative(
+            &state,
+            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
+        );
         assert!(second.failure.is_none(), "{:?}", second.failure);
         assert!(second.touched, "the finger never touched the second leaf");
         assert!(second.posed[b as usize].is_some(), "the second leaf did not move");

@@ -9,7 +9,7 @@ use sgdor::sim::push::{
     PushParams, PushPlan, StopReason, clip_leaf, execute, execute_primitive, plan_push, push_on, retract,
 };
 use sgdor::sim::trials::{PushOptions, queries_csv, run_push, trials_csv};
-use sgdor::sim::{PhysicsOptions, Robot, SimScene};
+use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene};
 use std::process::Command;
 
 mod common;
@@ -153,7 +153,16 @@ fn hold_one_leaf(set: impl Fn(&mut PushParams), physics: PhysicsOptions) -> (f64
     set(&mut params);
     assert_eq!(params.primitive, sgdor::sim::Primitive::Hold, "hold is the default primitive");
     let plan = plan_push(&r, &before, 2, d, 3, &robot, &params).expect("the leaf is in view");
-    let run = execute_primitive(&sim, &r, &robot, &plan, &params, 3, 2).trial_run(&sim);
+    let run = execute_primitive(&PushTask {
+        sim: &sim,
+        renderer: &r,
+        robot: &robot,
+        plan: &plan,
+        params: &params,
+        leaf: 3,
+        fruit: 2,
+    })
+    .trial_run(&sim);
     assert!(run.failure.is_none(), "{:?}", run.failure);
     let after = r.render_posed(&sim, &run.posed, 2, d, Some(run.robot_pose)).unwrap();
     (leaf.exclusive[k] as f64, before.union() - after.union(), run)
@@ -207,12 +216,18 @@ fn a_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next(
         let Some((fruit, plans)) = found else { continue };
         let [(a, pa), (b, pb)] = [plans[0], plans[1]];
         let world = sim.trial_world(&[(a, &pa), (b, &pb)]);
-        let first = push_on(&sim, &r, &robot, world, &pa, &params, a, fruit);
+        let first = push_on(
+            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
+            world,
+        );
         assert!(first.failure.is_none(), "{:?}", first.failure);
         let mut world = first.world;
         clip_leaf(&sim, &mut world, a);
         let held = sim.posed_vertices(&world, a);
-        let second = push_on(&sim, &r, &robot, world, &pb, &params, b, fruit);
+        let second = push_on(
+            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
+            world,
+        );
         assert!(second.failure.is_none(), "{:?}", second.failure);
         assert!(second.touched, "the finger never touched the second leaf");
         assert!(sim.organ_moved(&second.world, &sim.world, b), "the second leaf did not move");

@@ -8,6 +8,7 @@ use crate::graph::nodes::{ground_truth_class, nodes_from_cloud};
 use crate::metrics::{RankedCandidate, predicted_order};
 use crate::occlusion::SceneLabels;
 use crate::rank::{Ranker, SceneInput};
+use crate::sim::engine::PushTask;
 use crate::sim::measure::Renderer;
 use crate::sim::observed_plan::ObservedPlanner;
 use crate::sim::physics::SimScene;
@@ -160,7 +161,10 @@ fn push_leaf(
         rec.failure = Some("no plan: the leaf covers nothing of the fruit in view".into());
         return Ok((None, rec));
     };
-    let run = push_on(s.sim, s.renderer, s.robot, state.world.clone(), &plan, params, leaf, q.fruit);
+    let run = push_on(
+        &PushTask { sim: s.sim, renderer: s.renderer, robot: s.robot, plan: &plan, params, leaf, fruit: q.fruit },
+        state.world.clone(),
+    );
     rec.peak_force_n = run.peak_force as f64;
     rec.push_stop = Some(run.stop);
     if let Some(f) = &run.failure {

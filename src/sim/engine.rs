@@ -26,27 +26,20 @@ pub trait Engine: Send + Sync {
     /// Runs `task` from the settled state and reports what it left.
     fn push(&self, task: &PushTask) -> TrialRun;
 
-    /// The state the cumulative runs of a query start from (`pushes`: every push the query
-    /// plans), or `None` where this engine runs no cumulative pushes (soft leaves).
-    fn cumulative_root(&self, sim: &SimScene, pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
-        let _ = (sim, pushes);
-        None
-    }
+    /// The state the cumulative runs of a query for `fruit` start from (`pushes`: every push the
+    /// query plans, leaf and plan).
+    fn cumulative_root(&self, sim: &SimScene, fruit: u32, pushes: &[(u32, &PushPlan)]) -> Result<CumulativeState>;
 
     /// One push of a cumulative run: runs `task` from `state` (one this engine made) and clips
     /// the pushed leaf where the push left it (an idealised second effector,
     /// docs/design.md#cumulative-pushes); the run, and the state after it, `None` where the push
-    /// failed or the engine runs no cumulative pushes.
-    fn push_from(&self, state: &CumulativeState, task: &PushTask) -> (TrialRun, Option<CumulativeState>) {
-        let _ = state;
-        (
-            TrialRun {
-                failure: Some(format!("{} runs no cumulative pushes", self.model().label())),
-                ..self.push(task)
-            },
-            None,
-        )
-    }
+    /// failed.
+    fn push_from(&self, state: &CumulativeState, task: &PushTask) -> (TrialRun, Option<CumulativeState>);
+}
+
+/// The run of a cumulative push handed a state another engine made.
+fn foreign_state(engine: &str) -> (TrialRun, Option<CumulativeState>) {
+    (TrialRun { failure: Some(format!("not a {engine} state")), ..Default::default() }, None)
 }
 
 /// An engine's state between the pushes of a cumulative run (what the earlier pushes left, their
@@ -88,18 +81,16 @@ impl Engine for RapierChain {
     }
 
     fn push(&self, t: &PushTask) -> TrialRun {
-        execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit).trial_run(t.sim)
+        execute_primitive(t).trial_run(t.sim)
     }
 
-    fn cumulative_root(&self, sim: &SimScene, pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
-        Some(Arc::new(sim.trial_world(pushes)))
+    fn cumulative_root(&self, sim: &SimScene, _fruit: u32, pushes: &[(u32, &PushPlan)]) -> Result<CumulativeState> {
+        Ok(Arc::new(sim.trial_world(pushes)))
     }
 
     fn push_from(&self, state: &CumulativeState, t: &PushTask) -> (TrialRun, Option<CumulativeState>) {
-        let Some(world) = state.downcast_ref::<World>() else {
-            return (TrialRun { failure: Some("not a Rapier state".to_string()), ..Default::default() }, None);
-        };
-        let run = push_on(t.sim, t.renderer, t.robot, world.clone(), t.plan, t.params, t.leaf, t.fruit);
+        let Some(world) = state.downcast_ref::<World>() else { return foreign_state("Rapier") };
+        let run = push_on(t, world.clone());
         let trial = run.trial_run(t.sim);
         if run.failure.is_some() {
             return (trial, None);
@@ -120,7 +111,18 @@ impl Engine for super::soft::SoftScene {
     }
 
     fn push(&self, t: &PushTask) -> TrialRun {
-        self.execute_primitive(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit)
+        self.execute_primitive(t)
+    }
+
+    fn cumulative_root(&self, sim: &SimScene, fruit: u32, pushes: &[(u32, &PushPlan)]) -> Result<CumulativeState> {
+        let leaves: Vec<u32> = pushes.iter().map(|(l, _)| *l).collect();
+        Ok(Arc::new(self.cumulative_root(sim, fruit, &leaves)?))
+    }
+
+    fn push_from(&self, state: &CumulativeState, t: &PushTask) -> (TrialRun, Option<CumulativeState>) {
+        let Some(state) = state.downcast_ref::<super::soft::SoftState>() else { return foreign_state("soft-leaf") };
+        let (run, end) = self.push_cumulative(state, t);
+        (run, end.map(|s| Arc::new(s) as CumulativeState))
     }
 }
 
@@ -137,19 +139,17 @@ impl Engine for super::mujoco::MjScene {
     fn push(&self, t: &PushTask) -> TrialRun {
         match t.params.primitive {
             Primitive::Sweep => self.execute(t.sim, t.robot, t.plan, t.params, t.leaf),
-            Primitive::Hold => self.execute_hold(t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit),
+            Primitive::Hold => self.execute_hold(t),
         }
     }
 
-    fn cumulative_root(&self, _sim: &SimScene, _pushes: &[(u32, &PushPlan)]) -> Option<CumulativeState> {
-        Some(Arc::new(self.settled_state()))
+    fn cumulative_root(&self, _sim: &SimScene, _fruit: u32, _pushes: &[(u32, &PushPlan)]) -> Result<CumulativeState> {
+        Ok(Arc::new(self.settled_state()))
     }
 
     fn push_from(&self, state: &CumulativeState, t: &PushTask) -> (TrialRun, Option<CumulativeState>) {
-        let Some(state) = state.downcast_ref::<super::mujoco::MjState>() else {
-            return (TrialRun { failure: Some("not a MuJoCo state".to_string()), ..Default::default() }, None);
-        };
-        let (run, end, _) = self.push_cumulative(state, t.sim, t.renderer, t.robot, t.plan, t.params, t.leaf, t.fruit);
+        let Some(state) = state.downcast_ref::<super::mujoco::MjState>() else { return foreign_state("MuJoCo") };
+        let (run, end, _) = self.push_cumulative(state, t);
         let end = end.map(|mut s| {
             self.clip(t.sim, &mut s, t.leaf);
             Arc::new(s) as CumulativeState

@@ -11,6 +11,7 @@
 //! Rapier's chains ([`super::push::hold_on`]), MuJoCo's chains ([`super::mujoco`]) run it, so
 //! the engines differ only in the physics between two ticks.
 
+use super::engine::PushTask;
 use super::measure::Renderer;
 use super::physics::SimScene;
 use super::push::{CLEAR_SHARE, CONTROL_HZ, FingerPath, PushParams, PushPlan, StopReason};
@@ -88,19 +89,10 @@ pub struct HoldController<'a> {
 }
 
 impl<'a> HoldController<'a> {
-    /// The controller of pushing `leaf` for `fruit` along `plan`, for an engine stepping `dt`
-    /// seconds; the finger starts at `plan.waypoints[0]` (the engine puts it there).
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        sim: &'a SimScene,
-        renderer: &'a Renderer,
-        robot: &'a Robot,
-        plan: &'a PushPlan,
-        params: &'a PushParams,
-        leaf: u32,
-        fruit: u32,
-        dt: f32,
-    ) -> Self {
+    /// The controller of `task` (pushing its leaf for its fruit along its plan), for an engine
+    /// stepping `dt` seconds; the finger starts at `plan.waypoints[0]` (the engine puts it there).
+    pub fn new(task: &PushTask<'a>, dt: f32) -> Self {
+        let PushTask { sim, renderer, robot, plan, params, leaf, fruit } = *task;
         let approach = FingerPath::new(&[(plan.waypoints[0], 0.0), (plan.waypoints[1], params.approach_speed)], 0.0);
         let approach_steps = approach.steps(dt);
         let path = HoldPath::new(plan, params);

@@ -35,7 +35,7 @@ pub mod robot;
 pub mod soft;
 pub mod trials;
 
-pub use engine::{Engine, EngineOptions, RapierChain, build_engine};
+pub use engine::{Engine, EngineOptions, PushTask, RapierChain, build_engine};
 pub use model::{Backend, FingerDrive, LeafModel, PhysicsModel, TrialRun};
 pub use physics::{PhysicsOptions, SettleReport, SimScene};
 pub use push::{Primitive, PushParams, PushPlan, StopReason};

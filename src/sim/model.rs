@@ -229,12 +229,6 @@ impl PhysicsModel {
         }
     }
 
-    /// Whether this model runs cumulative top-k pushes (its engine hands the state on from one
-    /// push to the next and clips a pushed leaf): the chain models; soft leaves not yet.
-    pub fn runs_cumulative(self) -> bool {
-        matches!(self, PhysicsModel::RapierChain | PhysicsModel::MujocoChain)
-    }
-
     /// Refuses a model that does not run `primitive`.
     pub fn check_primitive(self, primitive: super::push::Primitive) -> Result<(), SettingError> {
         if self.runs(primitive) {

@@ -26,6 +26,7 @@
 //! `hold` seconds. A trial stops early on a blow-up: a non-finite body state, a body faster than
 //! [`MAX_LINEAR_SPEED`] / [`MAX_ANGULAR_SPEED`], or Rapier quarantining a body.
 
+use super::engine::PushTask;
 use super::hold::{HoldController, HoldStep};
 use super::measure::{Render, Renderer};
 use super::model::TrialRun;
@@ -657,36 +658,19 @@ fn failed(world: World, robot: &Robot, plan: &PushPlan, reason: String) -> PushR
     }
 }
 
-/// Executes `plan` with `params.primitive`: [`execute`] for the sweep, [`execute_hold`] for push
-/// and hold.
-pub fn execute_primitive(
-    sim: &SimScene,
-    renderer: &Renderer,
-    robot: &Robot,
-    plan: &PushPlan,
-    params: &PushParams,
-    leaf: u32,
-    fruit: u32,
-) -> PushRun {
-    push_on(sim, renderer, robot, sim.trial_world(&[(leaf, plan)]), plan, params, leaf, fruit)
+/// Executes `task` with its `params.primitive` on the trial world of this one push
+/// ([`SimScene::trial_world`]): [`execute`] for the sweep, [`execute_hold`] for push and hold.
+pub fn execute_primitive(task: &PushTask) -> PushRun {
+    push_on(task, task.sim.trial_world(&[(task.leaf, task.plan)]))
 }
 
-/// Runs `plan` with `params.primitive` on `world` ([`sweep_on`] or [`hold_on`]): one push of a
-/// cumulative run, from the state the earlier pushes left.
-#[allow(clippy::too_many_arguments)]
-pub fn push_on(
-    sim: &SimScene,
-    renderer: &Renderer,
-    robot: &Robot,
-    world: World,
-    plan: &PushPlan,
-    params: &PushParams,
-    leaf: u32,
-    fruit: u32,
-) -> PushRun {
+/// Runs `task` with its `params.primitive` on `world` ([`sweep_on`] or [`hold_on`]): one push of
+/// a cumulative run, from the state the earlier pushes left.
+pub fn push_on(task: &PushTask, world: World) -> PushRun {
+    let PushTask { sim, robot, plan, params, leaf, .. } = *task;
     match params.primitive {
         Primitive::Sweep => sweep_on(sim, robot, world, plan, params, leaf),
-        Primitive::Hold => hold_on(sim, renderer, robot, world, plan, params, leaf, fruit),
+        Primitive::Hold => hold_on(task, world),
     }
 }
 
@@ -706,17 +690,8 @@ pub fn clip_leaf(sim: &SimScene, world: &mut World, leaf: u32) {
 
 /// Push and hold until clear ([`Primitive::Hold`]) on the trial world of this one push
 /// ([`SimScene::trial_world`]); see [`hold_on`].
-pub fn execute_hold(
-    sim: &SimScene,
-    renderer: &Renderer,
-    robot: &Robot,
-    plan: &PushPlan,
-    params: &PushParams,
-    leaf: u32,
-    fruit: u32,
-) -> PushRun {
-    let world = sim.trial_world(&[(leaf, plan)]);
-    hold_on(sim, renderer, robot, world, plan, params, leaf, fruit)
+pub fn execute_hold(task: &PushTask) -> PushRun {
+    hold_on(task, task.sim.trial_world(&[(task.leaf, task.plan)]))
 }
 
 /// Push and hold until clear ([`Primitive::Hold`]) on `world` (the trial world, or the state a
@@ -740,17 +715,8 @@ pub fn execute_hold(
 /// the controller finds on the posed leaf, and a new pass begins there (the
 /// force limit holds during these moves; the stop check resumes with the pass). The travel of
 /// [`PushRun::travel`] counts the passes, not the moves between them.
-#[allow(clippy::too_many_arguments)]
-pub fn hold_on(
-    sim: &SimScene,
-    renderer: &Renderer,
-    robot: &Robot,
-    mut world: World,
-    plan: &PushPlan,
-    params: &PushParams,
-    leaf: u32,
-    fruit: u32,
-) -> PushRun {
+pub fn hold_on(task: &PushTask, mut world: World) -> PushRun {
+    let PushTask { sim, robot, plan, leaf, .. } = *task;
     let rot = plan.rotation;
     if let Some(reason) = unreachable(robot, plan) {
         return failed(world, robot, plan, reason);
@@ -760,7 +726,7 @@ pub fn hold_on(
     }
     let leaf_colliders: Vec<ColliderHandle> =
         sim.organ_parts[leaf as usize].iter().flat_map(|&p| sim.parts[p].colliders.iter().copied()).collect();
-    let mut control = HoldController::new(sim, renderer, robot, plan, params, leaf, fruit, DT);
+    let mut control = HoldController::new(task, DT);
     let mut pipeline = PhysicsPipeline::new();
     let mut failure = None;
     loop {

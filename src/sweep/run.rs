@@ -631,7 +631,7 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
             for q in read_csv::<QueryRecord>(&queries_path)? {
                 let pool = g.pools.entry((q.ranker.clone(), values.clone())).or_default();
                 pool.cells.insert(c.index);
-                // gain@2, gain@3 are empty where the physics model runs no cumulative pushes.
+                // gain@2, gain@3 are empty in cells written before soft leaves ran cumulative pushes.
                 for (k, x) in [q.gain1, q.gain2, q.gain3].into_iter().enumerate() {
                     pool.gain[k].extend(x);
                 }

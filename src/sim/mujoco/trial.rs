@@ -5,8 +5,8 @@
 //! check after every step.
 
 use super::{BAD_WARNINGS, Data, MjScene, body_pose, rot_at};
+use crate::sim::engine::PushTask;
 use crate::sim::hold::{HoldController, HoldStep};
-use crate::sim::measure::Renderer;
 use crate::sim::model::TrialRun;
 use crate::sim::physics::SimScene;
 use crate::sim::push::{FingerPath, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, Primitive, PushParams, PushPlan, StopReason};
@@ -125,6 +125,18 @@ impl MjState {
     }
 }
 
+/// A push in progress ([`MjScene::push_step`]): the prepared data, its blow-up guard, the
+/// finger's last pose, the last trusted positions, the clipped leaves it holds and their largest
+/// drift within a step.
+struct Pushing<'a, 'c> {
+    p: Prepared<'a>,
+    clips: &'c [Clip],
+    guard: Guard,
+    prev_pose: Pose,
+    last_good: Option<Vec<f64>>,
+    drift: f32,
+}
+
 /// What a trial prepared: its data at the start pose and the maps of the pushed leaf.
 struct Prepared<'a> {
     data: Data<'a>,
@@ -235,6 +247,43 @@ impl MjScene {
         })
     }
 
+    /// [`Self::prepare`]d data ready to be stepped by [`Self::push_step`].
+    fn start_push<'c>(
+        &self,
+        sim: &SimScene,
+        robot: &Robot,
+        plan: &PushPlan,
+        leaf: u32,
+        from: Option<&'c MjState>,
+    ) -> Result<Pushing<'_, 'c>, Box<TrialRun>> {
+        let p = self.prepare(sim, robot, plan, leaf, from)?;
+        let guard = Guard::new(&p.data, self.opts.timestep);
+        let clips = from.map(|s| s.clips.as_slice()).unwrap_or_default();
+        Ok(Pushing { prev_pose: p.start, p, clips, guard, last_good: None, drift: 0.0 })
+    }
+
+    /// One step of a push with the finger moving toward `tcp`: the step's failure if it cannot be
+    /// trusted, else (the clipped leaves set back to their held poses) the finger's contacts
+    /// ([`finger_contacts`]).
+    #[allow(clippy::type_complexity)]
+    fn push_step(
+        &self,
+        sim: &SimScene,
+        robot: &Robot,
+        run: &mut Pushing,
+        tcp: Vec3,
+        rot: Rotation,
+    ) -> Result<(Vec<(usize, Vec3)>, bool), String> {
+        run.prev_pose = self.drive_finger(&mut run.p.data, robot, tcp, rot, run.prev_pose);
+        run.p.data.step();
+        if let Some(reason) = run.guard.check(&run.p.data) {
+            return Err(reason);
+        }
+        run.drift = run.drift.max(self.hold_clips(sim, &mut run.p.data, run.clips));
+        run.last_good = Some(run.p.data.qpos().to_vec());
+        Ok(finger_contacts(&run.p.data, &run.p.geom_body, self.finger_body, &run.p.leaf_bodies))
+    }
+
     /// The settled state: where every cumulative run starts.
     pub fn settled_state(&self) -> MjState {
         MjState { qpos: self.settled_qpos.clone(), qvel: self.settled_qvel.clone(), clips: Vec::new() }
@@ -307,21 +356,10 @@ impl MjScene {
     /// ([`Self::clip`]): the run, the state it left (`None` on a failure: the run goes on from
     /// `state`) and the largest distance a clipped leaf's vertex moved from its held position
     /// within a step, metres.
-    #[allow(clippy::too_many_arguments)]
-    pub fn push_cumulative(
-        &self,
-        state: &MjState,
-        sim: &SimScene,
-        renderer: &Renderer,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        fruit: u32,
-    ) -> (TrialRun, Option<MjState>, f32) {
-        let (run, end, drift) = match params.primitive {
-            Primitive::Sweep => self.sweep_run(sim, robot, plan, params, leaf, Some(state)),
-            Primitive::Hold => self.hold_run(sim, renderer, robot, plan, params, leaf, fruit, Some(state)),
+    pub fn push_cumulative(&self, state: &MjState, t: &PushTask) -> (TrialRun, Option<MjState>, f32) {
+        let (run, end, drift) = match t.params.primitive {
+            Primitive::Sweep => self.sweep_run(t.sim, t.robot, t.plan, t.params, t.leaf, Some(state)),
+            Primitive::Hold => self.hold_run(t, Some(state)),
         };
         let end = if run.failure.is_none() { end } else { None };
         (run, end, drift)
@@ -384,34 +422,27 @@ impl MjScene {
         from: Option<&MjState>,
     ) -> (TrialRun, Option<MjState>, f32) {
         let rot = plan.rotation;
-        let clips = from.map(|s| s.clips.as_slice()).unwrap_or_default();
-        let Prepared { mut data, start, leaf_bodies, leaf_joints, geom_body } =
-            match self.prepare(sim, robot, plan, leaf, from) {
-                Ok(p) => p,
-                Err(run) => return (*run, None, 0.0),
-            };
-        let mut drift = 0.0f32;
+        let mut pushing = match self.start_push(sim, robot, plan, leaf, from) {
+            Ok(p) => p,
+            Err(run) => return (*run, None, 0.0),
+        };
         // The same trajectory and step count as Rapier's push::drive.
         let path = FingerPath::of_plan(plan, params);
         let dt = self.opts.timestep as f32;
         let steps = path.steps(dt);
-        let mut guard = Guard::new(&data, self.opts.timestep);
         let (mut max_impulse, mut max_joint, mut touched) = (0.0f32, 0.0f32, false);
         let mut failure = None;
         let mut done = 0;
-        let mut last_good: Option<Vec<f64>> = None;
-        let mut prev_pose = start;
         for step in 1..=steps {
-            prev_pose = self.drive_finger(&mut data, robot, path.tcp_at(step as f32 * dt), rot, prev_pose);
-            data.step();
             done = step;
-            if let Some(reason) = guard.check(&data) {
-                failure = Some(format!("{reason} at step {step}"));
-                break;
-            }
-            drift = drift.max(self.hold_clips(sim, &mut data, clips));
-            last_good = Some(data.qpos().to_vec());
-            let (pairs, touched_now) = finger_contacts(&data, &geom_body, self.finger_body, &leaf_bodies);
+            let (pairs, touched_now) =
+                match self.push_step(sim, robot, &mut pushing, path.tcp_at(step as f32 * dt), rot) {
+                    Ok(c) => c,
+                    Err(reason) => {
+                        failure = Some(format!("{reason} at step {step}"));
+                        break;
+                    }
+                };
             touched |= touched_now;
             for (_, f) in &pairs {
                 let imp = f.length() * dt;
@@ -419,8 +450,9 @@ impl MjScene {
                     max_impulse = max_impulse.max(imp);
                 }
             }
-            max_joint = max_joint.max(self.leaf_joint_deg(&data, &leaf_joints));
+            max_joint = max_joint.max(self.leaf_joint_deg(&pushing.p.data, &pushing.p.leaf_joints));
         }
+        let Pushing { p: Prepared { mut data, .. }, last_good, drift, .. } = pushing;
         let (posed, robot_pose) = self.finish(sim, &mut data, &failure, last_good);
         let run = TrialRun {
             posed,
@@ -448,80 +480,54 @@ impl MjScene {
     /// the pushed leaf is MuJoCo's contact force (`mj_contactForce`) summed per geom pair between
     /// the finger and the leaf's segment bodies, over anything else for the other organs'
     /// peak. Failures as [`Self::execute`].
-    #[allow(clippy::too_many_arguments)]
-    pub fn execute_hold(
-        &self,
-        sim: &SimScene,
-        renderer: &Renderer,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        fruit: u32,
-    ) -> TrialRun {
-        self.hold_run(sim, renderer, robot, plan, params, leaf, fruit, None).0
+    pub fn execute_hold(&self, t: &PushTask) -> TrialRun {
+        self.hold_run(t, None).0
     }
 
     /// Push and hold from `from` (the settled state if `None`): the run, the state it left, the
     /// clipped leaves' largest drift within a step.
-    #[allow(clippy::too_many_arguments)]
-    fn hold_run(
-        &self,
-        sim: &SimScene,
-        renderer: &Renderer,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        fruit: u32,
-        from: Option<&MjState>,
-    ) -> (TrialRun, Option<MjState>, f32) {
+    fn hold_run(&self, t: &PushTask, from: Option<&MjState>) -> (TrialRun, Option<MjState>, f32) {
+        let PushTask { sim, robot, plan, leaf, .. } = *t;
         let rot = plan.rotation;
-        let clips = from.map(|s| s.clips.as_slice()).unwrap_or_default();
-        let Prepared { mut data, start, leaf_bodies, leaf_joints, geom_body } =
-            match self.prepare(sim, robot, plan, leaf, from) {
-                Ok(p) => p,
-                Err(run) => return (*run, None, 0.0),
-            };
-        let mut drift = 0.0f32;
+        let mut pushing = match self.start_push(sim, robot, plan, leaf, from) {
+            Ok(p) => p,
+            Err(run) => return (*run, None, 0.0),
+        };
         let dt = self.opts.timestep as f32;
-        let mut control = HoldController::new(sim, renderer, robot, plan, params, leaf, fruit, dt);
-        let mut guard = Guard::new(&data, self.opts.timestep);
+        let mut control = HoldController::new(t, dt);
         let mut failure = None;
-        let mut last_good: Option<Vec<f64>> = None;
-        let mut prev_pose = start;
         loop {
-            prev_pose = self.drive_finger(&mut data, robot, control.next_target(), rot, prev_pose);
-            data.step();
-            if let Some(reason) = guard.check(&data) {
-                failure = Some(format!("{reason} at step {}", control.outcome().steps));
-                break;
-            }
-            drift = drift.max(self.hold_clips(sim, &mut data, clips));
-            last_good = Some(data.qpos().to_vec());
-            let (pairs, touched) = finger_contacts(&data, &geom_body, self.finger_body, &leaf_bodies);
+            let (pairs, touched) = match self.push_step(sim, robot, &mut pushing, control.next_target(), rot) {
+                Ok(c) => c,
+                Err(reason) => {
+                    failure = Some(format!("{reason} at step {}", control.outcome().steps));
+                    break;
+                }
+            };
             let mut obs = HoldStep { touched, ..HoldStep::default() };
             for (body, f) in &pairs {
                 let imp = f.length() * dt;
                 if !imp.is_finite() {
                     continue;
                 }
-                if leaf_bodies.contains(body) {
+                if pushing.p.leaf_bodies.contains(body) {
                     obs.leaf_impulse = obs.leaf_impulse.max(imp);
                 } else {
                     obs.other_impulse = obs.other_impulse.max(imp);
                 }
             }
-            obs.joint_deg = self.leaf_joint_deg(&data, &leaf_joints);
+            obs.joint_deg = self.leaf_joint_deg(&pushing.p.data, &pushing.p.leaf_joints);
+            let data = &mut pushing.p.data;
             let over = control.observe(obs, || {
                 // After mj_step the body poses are those the step started from.
                 data.kinematics();
-                self.posed_vertices(sim, &self.body_poses(&data), leaf as usize)
+                self.posed_vertices(sim, &self.body_poses(data), leaf as usize)
             });
             if over {
                 break;
             }
         }
+        let Pushing { p: Prepared { mut data, leaf_joints, .. }, last_good, drift, .. } = pushing;
         let (posed, robot_pose) = self.finish(sim, &mut data, &failure, last_good);
         let final_joint_deg = self.leaf_joint_deg(&data, &leaf_joints);
         let o = control.outcome();

@@ -30,6 +30,7 @@ use watch::*;
 
 use crate::plant::OrganClass;
 use crate::plant::mesh::PART_PETIOLE;
+use crate::sim::engine::PushTask;
 use crate::sim::hold::{HoldController, HoldStep};
 use crate::sim::leaf::{self, LEAF_AREAL_DENSITY};
 use crate::sim::measure::Renderer;
@@ -67,6 +68,32 @@ pub struct SoftScene {
     leaves: Vec<SoftLeaf>,
     by_organ: HashMap<u32, usize>,
     opts: SoftOptions,
+}
+
+/// A soft trial's world between the pushes of a cumulative run
+/// ([`crate::sim::engine::Engine::push_from`]): the world with its soft leaves (organ order) and
+/// their soft bodies, and the rest contacts its contact filter drops.
+#[derive(Clone)]
+pub struct SoftState {
+    world: World,
+    soft: Vec<u32>,
+    handles: Vec<SoftBodyHandle>,
+    excluded: HashSet<(ColliderHandle, ColliderHandle)>,
+}
+
+impl SoftState {
+    /// Clips `leaf` where it is (the idealised second effector of docs/design.md#cumulative-pushes):
+    /// its petiole becomes fixed and, if it is soft here, every particle of its blade is pinned.
+    pub fn clip(&mut self, sim: &SimScene, leaf: u32) {
+        crate::sim::push::clip_leaf(sim, &mut self.world, leaf);
+        if let Some(i) = self.soft.iter().position(|&o| o == leaf)
+            && let Some(sb) = self.world.soft.get_mut(self.handles[i])
+        {
+            for p in 0..sb.num_particles() {
+                sb.set_particle_pinned(p, true);
+            }
+        }
+    }
 }
 
 /// Contact filter of a trial: the settled world's, plus the soft blades' rest contacts.
@@ -324,18 +351,8 @@ impl SoftScene {
     /// petiole); the contact force on the pushed leaf is the finger's largest contact impulse
     /// per collider pair with the leaf's petiole and blade surface over the step, the joint angle
     /// of the slip check the blade's largest normal rotation.
-    #[allow(clippy::too_many_arguments)]
-    pub fn execute_primitive(
-        &self,
-        sim: &SimScene,
-        renderer: &Renderer,
-        robot: &Robot,
-        plan: &PushPlan,
-        params: &PushParams,
-        leaf: u32,
-        fruit: u32,
-    ) -> TrialRun {
-        self.run(sim, Some(renderer), robot, plan, params, leaf, fruit, None).0
+    pub fn execute_primitive(&self, t: &PushTask) -> TrialRun {
+        self.run(t.sim, Some(t.renderer), t.robot, t.plan, t.params, t.leaf, t.fruit, None).0
     }
 
     /// [`Self::execute`], then the finger backs out as in [`crate::sim::push::retract`] and the scene
@@ -368,11 +385,87 @@ impl SoftScene {
         fruit: u32,
         retract: Option<f32>,
     ) -> (TrialRun, Option<f32>) {
+        // A pushed leaf without a calibration would silently stay a chain: refuse the trial.
+        if !self.by_organ.contains_key(&leaf) {
+            return (self.failed(sim, robot, plan, format!("soft leaves: leaf {leaf} was not calibrated")), None);
+        }
+        let state = match self.state(sim, &self.soft_leaves(sim, fruit, leaf)) {
+            Ok(s) => s,
+            Err(e) => return (self.failed(sim, robot, plan, format!("{e:#}")), None),
+        };
+        let (run, back, _) = self.run_on(state, sim, renderer, robot, plan, params, leaf, fruit, retract);
+        (run, back)
+    }
+
+    /// A trial that failed before it started: nothing moved.
+    fn failed(&self, sim: &SimScene, robot: &Robot, plan: &PushPlan, failure: String) -> TrialRun {
+        TrialRun {
+            posed: vec![None; sim.scene.organs.len()],
+            robot_pose: robot.tip_pose(plan.waypoints[2], plan.rotation),
+            failure: Some(failure),
+            ..Default::default()
+        }
+    }
+
+    /// The settled trial world with the leaves of `soft` (organ order) soft.
+    fn state(&self, sim: &SimScene, soft: &[u32]) -> Result<SoftState> {
+        let (world, handles, excluded) = self.soft_world(sim, soft)?;
+        Ok(SoftState { world, soft: soft.to_vec(), handles, excluded })
+    }
+
+    /// The state the cumulative runs of a query for `fruit` start from: the settled world with
+    /// soft blades for every calibrated leaf near the fruit and every leaf of `pushed` (the
+    /// leaves the query's runs may push), so that one world serves all its pick sequences.
+    pub fn cumulative_root(&self, sim: &SimScene, fruit: u32, pushed: &[u32]) -> Result<SoftState> {
+        if let Some(l) = pushed.iter().find(|l| !self.by_organ.contains_key(l)) {
+            bail!("soft leaves: leaf {l} was not calibrated");
+        }
+        let mut soft: Vec<u32> = pushed.iter().flat_map(|&l| self.soft_leaves(sim, fruit, l)).collect();
+        soft.sort_unstable();
+        soft.dedup();
+        self.state(sim, &soft)
+    }
+
+    /// One push of a cumulative run: [`Self::execute_primitive`] from `state` instead of the
+    /// settled scene, then the pushed leaf clipped where the push left it ([`SoftState::clip`]).
+    /// The run, and the state after it (`None` where the push failed).
+    pub fn push_cumulative(&self, state: &SoftState, t: &PushTask) -> (TrialRun, Option<SoftState>) {
+        let PushTask { sim, renderer, robot, plan, params, leaf, fruit } = *t;
+        if !state.soft.contains(&leaf) {
+            return (
+                self.failed(sim, robot, plan, format!("soft leaves: leaf {leaf} is not soft in this state")),
+                None,
+            );
+        }
+        let (run, _, mut end) = self.run_on(state.clone(), sim, Some(renderer), robot, plan, params, leaf, fruit, None);
+        if run.failure.is_some() {
+            return (run, None);
+        }
+        end.clip(sim, leaf);
+        (run, Some(end))
+    }
+
+    /// Runs one push on `state`'s world (the settled one, or what earlier cumulative pushes left);
+    /// the run, the pushed blade's largest particle distance from rest after `retract` (see
+    /// [`Self::execute_and_retract`]) and the state the push left.
+    #[allow(clippy::too_many_arguments)]
+    fn run_on(
+        &self,
+        state: SoftState,
+        sim: &SimScene,
+        renderer: Option<&Renderer>,
+        robot: &Robot,
+        plan: &PushPlan,
+        params: &PushParams,
+        leaf: u32,
+        fruit: u32,
+        retract: Option<f32>,
+    ) -> (TrialRun, Option<f32>, SoftState) {
         let rot = plan.rotation;
-        let end_pose = robot.tip_pose(plan.waypoints[2], rot);
+        let SoftState { mut world, soft, handles, excluded } = state;
         let mut run = TrialRun {
             posed: Vec::new(),
-            robot_pose: end_pose,
+            robot_pose: robot.tip_pose(plan.waypoints[2], rot),
             failure: None,
             max_impulse: 0.0,
             max_joint_deg: 0.0,
@@ -381,28 +474,19 @@ impl SoftScene {
             peak_stress: None,
             ..Default::default()
         };
-        // A pushed leaf without a calibration would silently stay a chain: refuse the trial.
-        if !self.by_organ.contains_key(&leaf) {
-            run.failure = Some(format!("soft leaves: leaf {leaf} was not calibrated"));
-            run.posed = vec![None; sim.scene.organs.len()];
-            return (run, None);
-        }
-        let soft = self.soft_leaves(sim, fruit, leaf);
-        let (mut world, handles, excluded) = match self.soft_world(sim, &soft) {
-            Ok(x) => x,
-            Err(e) => {
-                run.failure = Some(format!("{e:#}"));
-                run.posed = vec![None; sim.scene.organs.len()];
-                return (run, None);
-            }
-        };
         let filter = SoftFilter { base: &sim.filter, excluded };
+        let back_state = |world: World, filter: SoftFilter, soft: Vec<u32>, handles: Vec<SoftBodyHandle>| SoftState {
+            world,
+            soft,
+            handles,
+            excluded: filter.excluded,
+        };
         if let Mount::Gantry(g) = &robot.mount {
             for w in plan.waypoints {
                 if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
                     run.failure = Some(format!("unreachable: {e}"));
                     run.posed = vec![None; sim.scene.organs.len()];
-                    return (run, None);
+                    return (run, None, back_state(world, filter, soft, handles));
                 }
             }
         }
@@ -414,7 +498,8 @@ impl SoftScene {
         let mut pipeline = PhysicsPipeline::new();
         let hold = renderer.filter(|_| params.primitive == Primitive::Hold);
         if let Some(renderer) = hold {
-            let mut control = HoldController::new(sim, renderer, robot, plan, params, leaf, fruit, DT);
+            let task = PushTask { sim, renderer, robot, plan, params, leaf, fruit };
+            let mut control = HoldController::new(&task, DT);
             let posed = |w: &World| match pushed {
                 Some(i) => self.soft_vertices(sim, w, leaf, handles[i]),
                 None => sim.posed_vertices(w, leaf),
@@ -470,7 +555,7 @@ impl SoftScene {
                     Some(sb.particle_positions().zip(&l.rest).map(|(p, r)| (p - *r).length()).fold(0.0, f32::max));
             }
         }
-        (run, back_to_rest)
+        (run, back_to_rest, back_state(world, filter, soft, handles))
     }
 
     /// The mesh vertices of soft leaf `organ` (soft body `handle`) in `world`: petiole vertices

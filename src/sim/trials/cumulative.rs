@@ -4,9 +4,9 @@
 //! at step j it tries every remaining candidate from the state its first j − 1 pushes left and
 //! keeps the one that leaves the least union (docs/design.md#cumulative-pushes).
 //!
-//! Runs on the engines that hand a state from one push to the next and clip a leaf
-//! ([`crate::sim::engine::Engine::push_from`]: Rapier's and MuJoCo's chains); soft leaves
-//! rebuild their world per push and have no clip yet.
+//! Every engine hands a state from one push to the next and clips a leaf
+//! ([`crate::sim::engine::Engine::push_from`]): Rapier's chains fix the leaf's segments, MuJoCo's
+//! lock its joints, soft leaves fix the petiole and pin every blade particle.
 
 use super::*;
 use crate::sim::engine::{CumulativeState, Engine, PushTask};
@@ -83,9 +83,7 @@ pub(super) fn cumulative_query(
 ) -> Result<QueryCumulative> {
     let pushes: Vec<(u32, &crate::sim::push::PushPlan)> =
         q.plans.iter().map(|(ci, p)| (q.candidates[*ci].leaf, p)).collect();
-    let root = engine
-        .cumulative_root(&work.sim, &pushes)
-        .with_context(|| format!("{} runs no cumulative pushes", engine.model().label()))?;
+    let root = engine.cumulative_root(&work.sim, q.fruit, &pushes)?;
     let u0 = q.before.union();
     let mut out = QueryCumulative::default();
     // Worlds after the prefixes of length 1 and 2 (a prefix of length 3 ends a sequence).

@@ -4,8 +4,8 @@
 //! trials (a pick that covers nothing in view is not pushed and gains 0).
 //!
 //! Per query and ranker: gain@k = U before − U after the ranker's first k picks pushed in order
-//! on one world, each pushed leaf clipped where its push left it ([`cumulative`]; Rapier chains
-//! only, gain@2 and gain@3 are empty for the other physics models), best@k = the best single-push
+//! on one world, each pushed leaf clipped where its push left it ([`cumulative`]; every physics
+//! model), best@k = the best single-push
 //! gain among the first k picks (each pushed from the settled state; the v1 gain@k), efficiency =
 //! gain@1 / best gain over all candidates (only where the best gain is ≥ 0.01), regret = best − gain@1,
 //! success = U after the top-1 push < 0.25. Label–gain agreement: Spearman's ρ between each label
@@ -273,9 +273,9 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
             per_query[wi][qi].insert(ci, (t.gain, t.u_after));
         }
     }
-    // Cumulative top-k pushes (the chain models: see `cumulative`).
+    // Cumulative top-k pushes (see `cumulative`).
     let t2 = std::time::Instant::now();
-    let cumulative: Vec<Vec<Option<QueryCumulative>>> = if model.runs_cumulative() {
+    let cumulative: Vec<Vec<Option<QueryCumulative>>> = {
         let query_jobs: Vec<(usize, usize)> =
             works.iter().enumerate().flat_map(|(wi, w)| (0..w.queries.len()).map(move |qi| (wi, qi))).collect();
         let bar = if opts.progress {
@@ -304,8 +304,6 @@ pub fn run_model(opts: &PushOptions, prepared: &Prepared, model: PhysicsModel) -
         bar.finish_and_clear();
         let mut it = done.into_iter();
         works.iter().map(|w| w.queries.iter().map(|_| it.next()).collect()).collect()
-    } else {
-        works.iter().map(|w| vec![None; w.queries.len()]).collect()
     };
     let cumulative_seconds = t2.elapsed().as_secs_f64();
     let mut queries = Vec::new();

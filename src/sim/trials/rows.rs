@@ -107,8 +107,8 @@ pub struct QueryRow {
     /// Top-3 picks.
     pub picks: Vec<u32>,
     /// gain@1..3: U before − U after the ranker's first k picks pushed in order on one world,
-    /// each pushed leaf clipped where its push left it (`None` for k ≥ 2 where the physics model
-    /// runs no cumulative pushes: soft leaves; gain@1 is always there).
+    /// each pushed leaf clipped where its push left it (`None` for k ≥ 2 only in files written
+    /// before soft leaves ran cumulative pushes; gain@1 is always there).
     pub gain: [Option<f64>; 3],
     /// best@1..3: the best single push (each from the settled scene) among the first k picks.
     pub best: [f64; 3],
@@ -182,7 +182,7 @@ pub struct PushOutput {
     pub setup_seconds: f64,
     /// Seconds spent in the single-push trials (physics + re-render).
     pub trial_seconds: f64,
-    /// Seconds spent in the cumulative top-k pushes (the chain models; 0 for soft leaves).
+    /// Seconds spent in the cumulative top-k pushes.
     pub cumulative_seconds: f64,
     /// Trials that blew up or were unreachable.
     pub failures: usize,
@@ -215,8 +215,8 @@ pub struct QueryRecord {
     /// gain@1 (the top pick pushed from the settled scene).
     #[serde(with = "csv_fields::opt_fixed6")]
     pub gain1: Option<f64>,
-    /// gain@2: the top two picks pushed in order on one world, the first clipped (empty where
-    /// the physics model runs no cumulative pushes).
+    /// gain@2: the top two picks pushed in order on one world, the first clipped (empty in files
+    /// written before soft leaves ran cumulative pushes).
     #[serde(with = "csv_fields::opt_fixed6")]
     pub gain2: Option<f64>,
     /// gain@3: the top three picks pushed in order.

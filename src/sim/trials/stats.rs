@@ -198,8 +198,8 @@ pub fn primitive_figures(trials: &[TrialRow]) -> PrimitiveFigures {
     }
 }
 
-/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 (cumulative; best@3 where the physics
-/// model runs no cumulative pushes) and success (1 or 0) per query.
+/// Metrics of `pairs.csv`, in its order: gain@1, gain@3 (cumulative; best@3 where a file
+/// written before soft leaves ran cumulative pushes has none) and success (1 or 0) per query.
 pub const PAIR_METRICS: [&str; 3] = ["gain@1", "gain@3", "success"];
 
 /// `pairs.csv` rows: every pair of the rankers of `queries` (in `names` order, the sim-oracle
