@@ -297,45 +297,25 @@ fn mujoco_hold_trials_are_bitwise_reproducible_across_runs_and_threads() {
 fn mujoco_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next() {
     let t = tempfile::tempdir().unwrap();
     let ds = common::dataset(t.path(), 2, 17);
-    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
     let robot = Robot::finger().unwrap();
     let params = PushParams::default();
     let mut checked = 0;
-    for index in 0..2 {
-        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
-        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
-        let labels =
-            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
-        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
-        let r = Renderer::new(&sim, &robot, &cloud);
-        let mj = MjScene::build(&sim, &robot, &MjOptions::default()).unwrap();
-        // The first query of the scene with two leaves to push whose first push moves its leaf.
-        let found =
-            labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(|(f, k)| {
-                let d = f.frame.direction(k);
-                let before = r.render(&sim, &sim.world, f.fruit, d, None).ok()?;
-                let plans: Vec<(u32, sgdor::sim::PushPlan)> = f
-                    .candidates
-                    .iter()
-                    .filter_map(|c| plan_push(&r, &before, f.fruit, d, c.leaf, &robot, &params).map(|p| (c.leaf, p)))
-                    .take(2)
-                    .collect();
-                (f.union[k] >= 0.3 && plans.len() == 2).then_some((f.fruit, plans))
-            });
-        let Some((fruit, plans)) = found else { continue };
-        let [(a, pa), (b, pb)] = [plans[0], plans[1]];
+    for q in common::two_leaf_queries(&ds, &robot, &params) {
+        let (index, sim, r, fruit) = (q.index, &q.sim, &q.renderer, q.fruit);
+        let mj = MjScene::build(sim, &robot, &MjOptions::default()).unwrap();
+        let [(a, pa), (b, pb)] = q.plans;
         let (first, state, _) = mj.push_cumulative(
             &mj.settled_state(),
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
         );
         assert!(first.failure.is_none(), "{:?}", first.failure);
         let Some(held) = first.posed[a as usize].clone() else { continue };
         let mut state = state.expect("a clean push hands its state on");
-        mj.clip(&sim, &mut state, a);
+        mj.clip(sim, &mut state, a);
         assert_eq!(state.clipped(), vec![a]);
         let (second, _, step_drift) = mj.push_cumulative(
             &state,
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
         );
         assert!(second.failure.is_none(), "{:?}", second.failure);
         assert!(second.touched, "the finger never touched the second leaf");

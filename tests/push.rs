@@ -5,9 +5,7 @@ use parry3d::math::Vec3;
 use sgdor::cloud::{CloudConfig, sample_scene};
 use sgdor::occlusion::{LabelParams, label_zbuffer};
 use sgdor::sim::measure::Renderer;
-use sgdor::sim::push::{
-    PushParams, PushPlan, StopReason, clip_leaf, execute, execute_primitive, plan_push, push_on, retract,
-};
+use sgdor::sim::push::{PushParams, StopReason, clip_leaf, execute, execute_primitive, plan_push, push_on, retract};
 use sgdor::sim::trials::{PushOptions, queries_csv, run_push, trials_csv};
 use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene};
 use std::process::Command;
@@ -189,45 +187,21 @@ fn push_and_hold_clears_a_single_leaf_and_holds_it_for_any_max_push() {
 fn a_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next() {
     let t = tempfile::tempdir().unwrap();
     let ds = dataset(t.path(), 2, 17);
-    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
     let robot = Robot::finger().unwrap();
     let params = PushParams::default();
     let mut checked = 0;
-    for index in 0..2 {
-        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
-        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
-        let labels =
-            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
-        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
-        let r = Renderer::new(&sim, &robot, &cloud);
-        // The first query of the scene with two leaves to push.
-        let found =
-            labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(|(f, k)| {
-                let d = f.frame.direction(k);
-                let before = r.render(&sim, &sim.world, f.fruit, d, None).ok()?;
-                let plans: Vec<(u32, PushPlan)> = f
-                    .candidates
-                    .iter()
-                    .filter_map(|c| plan_push(&r, &before, f.fruit, d, c.leaf, &robot, &params).map(|p| (c.leaf, p)))
-                    .take(2)
-                    .collect();
-                (f.union[k] >= 0.3 && plans.len() == 2).then_some((f.fruit, plans))
-            });
-        let Some((fruit, plans)) = found else { continue };
-        let [(a, pa), (b, pb)] = [plans[0], plans[1]];
+    for q in common::two_leaf_queries(&ds, &robot, &params) {
+        let (index, sim, r, fruit) = (q.index, &q.sim, &q.renderer, q.fruit);
+        let [(a, pa), (b, pb)] = q.plans;
         let world = sim.trial_world(&[(a, &pa), (b, &pb)]);
-        let first = push_on(
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
-            world,
-        );
+        let first =
+            push_on(&PushTask { sim, renderer: r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit }, world);
         assert!(first.failure.is_none(), "{:?}", first.failure);
         let mut world = first.world;
-        clip_leaf(&sim, &mut world, a);
+        clip_leaf(sim, &mut world, a);
         let held = sim.posed_vertices(&world, a);
-        let second = push_on(
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
-            world,
-        );
+        let second =
+            push_on(&PushTask { sim, renderer: r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit }, world);
         assert!(second.failure.is_none(), "{:?}", second.failure);
         assert!(second.touched, "the finger never touched the second leaf");
         assert!(sim.organ_moved(&second.world, &sim.world, b), "the second leaf did not move");

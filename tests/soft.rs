@@ -233,48 +233,26 @@ fn soft_push_and_hold_clears_a_single_leaf_and_repeats_bitwise() {
 
 #[test]
 fn soft_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_next() {
-    use sgdor::sim::measure::Renderer;
-    use sgdor::sim::push::plan_push;
     let t = tempfile::tempdir().unwrap();
     let ds = common::dataset(t.path(), 2, 17);
-    let cloud = sgdor::dataset::manifest::read_manifest(&ds).unwrap().config.cloud;
     let robot = Robot::finger().unwrap();
     let params = PushParams::default();
     let mut checked = 0;
-    for index in 0..2 {
-        let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
-        let loaded = sgdor::dataset::load_scene(&dir).unwrap();
-        let labels =
-            sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
-        let sim = SimScene::build(&loaded.scene, &robot, &PhysicsOptions::default()).unwrap();
-        let r = Renderer::new(&sim, &robot, &cloud);
-        // The first query of the scene with two leaves to push.
-        let found =
-            labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(|(f, k)| {
-                let d = f.frame.direction(k);
-                let before = r.render(&sim, &sim.world, f.fruit, d, None).ok()?;
-                let plans: Vec<(u32, PushPlan)> = f
-                    .candidates
-                    .iter()
-                    .filter_map(|c| plan_push(&r, &before, f.fruit, d, c.leaf, &robot, &params).map(|p| (c.leaf, p)))
-                    .take(2)
-                    .collect();
-                (f.union[k] >= 0.3 && plans.len() == 2).then_some((f.fruit, plans))
-            });
-        let Some((fruit, plans)) = found else { continue };
-        let [(a, pa), (b, pb)] = [plans[0], plans[1]];
-        let soft = SoftScene::build(&sim, &[a, b], &SoftOptions::default()).unwrap();
-        let root = soft.cumulative_root(&sim, fruit, &[a, b]).unwrap();
+    for q in common::two_leaf_queries(&ds, &robot, &params) {
+        let (index, sim, r, fruit) = (q.index, &q.sim, &q.renderer, q.fruit);
+        let [(a, pa), (b, pb)] = q.plans;
+        let soft = SoftScene::build(sim, &[a, b], &SoftOptions::default()).unwrap();
+        let root = soft.cumulative_root(sim, fruit, &[a, b]).unwrap();
         let (first, state) = soft.push_cumulative(
             &root,
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
         );
         assert!(first.failure.is_none(), "{:?}", first.failure);
         let Some(held) = first.posed[a as usize].clone() else { continue };
         let state = state.expect("a clean push hands its state on");
         let (second, _) = soft.push_cumulative(
             &state,
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
         );
         assert!(second.failure.is_none(), "{:?}", second.failure);
         assert!(second.touched, "the finger never touched the second leaf");
@@ -286,11 +264,11 @@ fn soft_clipped_leaf_stays_where_its_push_left_it_while_the_finger_pushes_the_ne
         // The same two pushes again give the same bits.
         let (again, state2) = soft.push_cumulative(
             &root,
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pa, params: &params, leaf: a, fruit },
         );
         let (again2, _) = soft.push_cumulative(
             &state2.unwrap(),
-            &PushTask { sim: &sim, renderer: &r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
+            &PushTask { sim, renderer: r, robot: &robot, plan: &pb, params: &params, leaf: b, fruit },
         );
         assert!(
             again.posed == first.posed && again2.posed == second.posed,

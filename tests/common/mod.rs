@@ -260,3 +260,49 @@ pub fn without(cloud: &PointCloud, organ: u32) -> PointCloud {
     }
     out
 }
+
+/// A settled dataset scene with its first query (union ≥ 0.3) that has two candidate leaves to
+/// push: the cumulative-push fixtures of every engine.
+pub struct TwoLeafQuery {
+    /// Scene index in the dataset.
+    pub index: u32,
+    pub sim: SimScene,
+    pub renderer: Renderer,
+    pub fruit: u32,
+    /// The two leaves with their settled plans, in candidate order.
+    pub plans: [(u32, PushPlan); 2],
+}
+
+/// [`TwoLeafQuery`] of every scene of `ds` that has one (default physics, `params`' planner).
+pub fn two_leaf_queries(ds: &Path, robot: &Robot, params: &PushParams) -> Vec<TwoLeafQuery> {
+    let cloud = sgdor::dataset::manifest::read_manifest(ds).unwrap().config.cloud;
+    let scenes = std::fs::read_dir(ds.join("scenes")).unwrap().count() as u32;
+    (0..scenes)
+        .filter_map(|index| {
+            let dir = ds.join("scenes").join(sgdor::dataset::scene_dir_name(index));
+            let loaded = sgdor::dataset::load_scene(&dir).unwrap();
+            let labels =
+                sgdor::dataset::scene_file::read_labels(&dir, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf)
+                    .unwrap();
+            let sim = SimScene::build(&loaded.scene, robot, &PhysicsOptions::default()).unwrap();
+            let renderer = Renderer::new(&sim, robot, &cloud);
+            let (fruit, plans) =
+                labels.fruits.iter().flat_map(|f| (0..sgdor::occlusion::K).map(move |k| (f, k))).find_map(
+                    |(f, k)| {
+                        let d = f.frame.direction(k);
+                        let before = renderer.render(&sim, &sim.world, f.fruit, d, None).ok()?;
+                        let plans: Vec<(u32, PushPlan)> = f
+                            .candidates
+                            .iter()
+                            .filter_map(|c| {
+                                plan_push(&renderer, &before, f.fruit, d, c.leaf, robot, params).map(|p| (c.leaf, p))
+                            })
+                            .take(2)
+                            .collect();
+                        (f.union[k] >= 0.3 && plans.len() == 2).then(|| (f.fruit, [plans[0], plans[1]]))
+                    },
+                )?;
+            Some(TwoLeafQuery { index, sim, renderer, fruit, plans })
+        })
+        .collect()
+}
