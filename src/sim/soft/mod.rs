@@ -462,34 +462,16 @@ impl SoftScene {
         retract: Option<f32>,
     ) -> (TrialRun, Option<f32>, SoftState) {
         let rot = plan.rotation;
-        let SoftState { mut world, soft, handles, excluded } = state;
-        let mut run = TrialRun {
-            posed: Vec::new(),
-            robot_pose: robot.tip_pose(plan.waypoints[2], rot),
-            failure: None,
-            max_impulse: 0.0,
-            max_joint_deg: 0.0,
-            touched: false,
-            steps: 0,
-            peak_stress: None,
-            ..Default::default()
-        };
-        let filter = SoftFilter { base: &sim.filter, excluded };
-        let back_state = |world: World, filter: SoftFilter, soft: Vec<u32>, handles: Vec<SoftBodyHandle>| SoftState {
-            world,
-            soft,
-            handles,
-            excluded: filter.excluded,
-        };
         if let Mount::Gantry(g) = &robot.mount {
             for w in plan.waypoints {
                 if let Err(e) = g.solve(robot.tip_pose(w, rot).translation) {
-                    run.failure = Some(format!("unreachable: {e}"));
-                    run.posed = vec![None; sim.scene.organs.len()];
-                    return (run, None, back_state(world, filter, soft, handles));
+                    return (self.failed(sim, robot, plan, format!("unreachable: {e}")), None, state);
                 }
             }
         }
+        let SoftState { mut world, soft, handles, excluded } = state;
+        let mut run = TrialRun { robot_pose: robot.tip_pose(plan.waypoints[2], rot), ..Default::default() };
+        let filter = SoftFilter { base: &sim.filter, excluded };
         if let Some(b) = world.bodies.get_mut(sim.robot_body) {
             b.set_position(robot.tip_pose(plan.waypoints[0], rot), true);
         }
@@ -555,7 +537,7 @@ impl SoftScene {
                     Some(sb.particle_positions().zip(&l.rest).map(|(p, r)| (p - *r).length()).fold(0.0, f32::max));
             }
         }
-        (run, back_to_rest, back_state(world, filter, soft, handles))
+        (run, back_to_rest, SoftState { world, soft, handles, excluded: filter.excluded })
     }
 
     /// The mesh vertices of soft leaf `organ` (soft body `handle`) in `world`: petiole vertices
