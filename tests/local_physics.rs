@@ -93,6 +93,32 @@ fn a_trial_world_keeps_every_handle_and_freezes_only_out_of_reach_bodies_at_thei
         let whole = SimScene { local: LocalPhysics::whole_scene(), ..sim.clone() };
         let w = whole.trial_world(&[(leaf, &plan)]);
         assert!(sim.parts.iter().all(|p| w.bodies[p.body].body_type() == sim.world.bodies[p.body].body_type()));
+
+        // Woken by a push, the pushed leaf's island is stepped without the frozen bodies: they
+        // stay out of Rapier's awake set (a body only turned fixed stays in its sleeping chunk and
+        // wakes with it), and their colliders stay where they were.
+        let mut world = world;
+        let pushed = sim.parts[p].body;
+        world.islands.wake_up(&mut world.bodies, pushed, true);
+        world.step(&mut rapier3d::prelude::PhysicsPipeline::new(), &sim.filter);
+        let awake: Vec<_> = world.islands.active_bodies().collect();
+        assert!(awake.contains(&pushed));
+        for h in awake {
+            assert!(!world.bodies[h].is_fixed(), "leaf {leaf}: a frozen body is stepped");
+            assert!(
+                in_reach.contains(&h) || world.bodies[h].is_kinematic(),
+                "leaf {leaf}: a body out of reach is stepped"
+            );
+        }
+        for p in &sim.parts {
+            if in_reach.contains(&p.body) {
+                continue;
+            }
+            for &c in sim.world.bodies[p.body].colliders() {
+                assert_eq!(world.colliders[c].position(), sim.world.colliders[c].position(), "a frozen collider moved");
+                assert!(world.colliders[c].is_enabled());
+            }
+        }
     }
     assert!(froze_any, "no push of scene 0 cut an island: the test checks nothing");
 }

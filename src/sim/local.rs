@@ -4,11 +4,12 @@
 //! The settled world is asleep, and a push wakes what the finger touches. Rapier then wakes the
 //! whole island of the touched body ([`settled_islands`]: bodies linked by joints and touching
 //! contacts), and in a dense canopy leaves touch leaves across plants, so one push would step
-//! most of the row. When the trial reaches such a large island, [`freeze_out_of_reach`] turns
-//! every body out of reach of the trial into a fixed body at its settled pose (the pose a sleeping body keeps until
-//! it is woken), so the island the finger wakes ends where the reach ends. Bodies are frozen, not
-//! removed: every handle of [`SimScene::parts`] stays valid in the trial world, and a frozen body
-//! still supports what rests on it, as the sleeping body did. A trial that reaches no island of
+//! most of the row. When the trial reaches such a large island, [`freeze_out_of_reach`] freezes
+//! every body out of reach of the trial at its settled pose (the pose a sleeping body keeps until
+//! it is woken): the body is disabled, and its colliders stay where they are on a fixed anchor,
+//! so the island the finger wakes ends where the reach ends. Bodies are frozen, not
+//! removed: every handle of [`SimScene::parts`] stays valid in the trial world, and a frozen
+//! collider still supports what rests on it, as the sleeping body did. A trial that reaches no island of
 //! [`LocalPhysics::min_island`] parts or more (the default canopy's islands are smaller) freezes
 //! nothing and is the whole-scene trial, bit for bit: freezing costs more than a small island's
 //! steps save (measured: `sgdor bench push --whole-scene`).
@@ -29,7 +30,7 @@ use super::physics::{SimScene, World};
 use super::push::PushPlan;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
-use rapier3d::prelude::{RigidBodyHandle, RigidBodyType};
+use rapier3d::prelude::{ColliderHandle, RigidBodyBuilder, RigidBodyHandle, RigidBodyType};
 use std::collections::{HashMap, HashSet};
 
 /// Default [`LocalPhysics::margin`], metres.
@@ -145,8 +146,9 @@ pub fn settled_islands(sim: &SimScene) -> Vec<usize> {
     (0..sim.parts.len()).map(|i| find(&mut root, index[&sim.parts[i].body])).collect()
 }
 
-/// Makes fixed, in `world` (a clone of the settled world), every dynamic organ body out of reach
-/// of `pushes`, when a body in reach belongs to a settled island of at least
+/// Freezes, in `world` (a clone of the settled world), every dynamic organ body out of reach
+/// of `pushes` (fixed and disabled, its colliders on one fixed anchor at their settled world
+/// poses), when a body in reach belongs to a settled island of at least
 /// [`LocalPhysics::min_island`] parts: that island would wake whole when the trial touches it,
 /// and this cuts it to the reach. Every body out of reach is frozen, not only that island's: a
 /// body turned fixed wakes the sleeping bodies it touches, so freezing a cut island's bodies
@@ -179,17 +181,33 @@ pub fn freeze_out_of_reach(
     if !cut {
         return 0;
     }
+    // The frozen colliders move onto one fixed anchor and their bodies are disabled. A body only
+    // turned fixed stays in its sleeping chunk, and Rapier wakes the chunk whole into the awake
+    // set: ~1,250 fixed bodies of a greenhouse row were then stepped with the ~150 the push moves,
+    // and with every body of the set counted active the narrow phase scanned all ~10k pairs each
+    // step. A disabled body leaves the islands; its colliders, on the anchor at the same world
+    // poses, still carry what rests on them, and pairs between two of them (one body now) drop.
+    let anchor = world.bodies.insert(RigidBodyBuilder::fixed().build());
     let mut frozen = 0;
     for part in &sim.parts {
         if in_reach.contains(&part.body) {
             continue;
         }
-        if let Some(b) = world.bodies.get_mut(part.body)
-            && b.is_dynamic()
-        {
-            b.set_body_type(RigidBodyType::Fixed, false);
-            frozen += 1;
+        let Some(b) = world.bodies.get_mut(part.body) else { continue };
+        if !b.is_dynamic() {
+            continue;
         }
+        b.set_body_type(RigidBodyType::Fixed, false);
+        b.set_enabled(false);
+        let colliders: Vec<ColliderHandle> = b.colliders().to_vec();
+        for c in colliders {
+            if let Some(col) = world.colliders.get_mut(c) {
+                let pose = *col.position();
+                col.set_position_wrt_parent(pose);
+            }
+            world.colliders.set_parent(c, Some(anchor), &mut world.bodies);
+        }
+        frozen += 1;
     }
     frozen
 }
