@@ -83,6 +83,47 @@ fn push_labels_are_the_benchmarks_gains_deterministic_and_resumable() {
     assert_ne!(other.fingerprint(), opts.fingerprint());
     assert_eq!(sgdor(&["check", ds_s]).status.code(), Some(0), "sgdor check refuses the push labels");
 
+    // Capped at 2 queries per scene: the benchmark's `--queries 2` queries, each labelled with the
+    // uncapped run's gains bit for bit (every push starts from the settled state); the others
+    // unlabelled; the cap recorded and fingerprinted.
+    assert!(queries > 2, "only {queries} push queries: the cap checks nothing");
+    let mut capped = opts.clone();
+    capped.queries_per_scene = Some(2);
+    assert_ne!(capped.fingerprint(), opts.fingerprint());
+    let few = scene_push_labels(&capped, 0, &robot, &m.config.cloud).unwrap();
+    assert_eq!(few.push.as_ref().unwrap().queries_per_scene, Some(2));
+    let mut bench2 = bench.clone();
+    bench2.queries_per_scene = Some(2);
+    let out2 = run_push(&bench2).unwrap();
+    let picked: Vec<(u32, usize)> =
+        out2.queries.iter().filter(|q| q.ranker == "sim-oracle").map(|q| (q.fruit, q.direction)).collect();
+    assert_eq!(picked.len(), 2);
+    let mut pushes = 0;
+    for (f, full) in few.fruits.iter().zip(&labels.fruits) {
+        for k in 0..K {
+            assert_eq!(f.is_push_query(k), picked.contains(&(f.fruit, k)), "fruit {} direction {k}", f.fruit);
+            for (c, cf) in f.candidates.iter().zip(&full.candidates) {
+                let (g, gf) = (c.gain.unwrap()[k], cf.gain.unwrap()[k]);
+                if f.is_push_query(k) {
+                    assert_eq!(
+                        g.map(f64::to_bits),
+                        gf.map(f64::to_bits),
+                        "fruit {} leaf {} direction {k}",
+                        f.fruit,
+                        c.leaf
+                    );
+                    pushes += g.is_some() as usize;
+                } else {
+                    assert_eq!(g, None);
+                }
+            }
+        }
+    }
+    assert_eq!(pushes, few.push.as_ref().unwrap().pushes as usize);
+    let o = sgdor(&["label", ds_s, "--variant", "push", "--queries", "0"]);
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.trim().lines().count() == 1 && e.contains("--queries"), "{e}");
+
     // Evaluation against the push labels: the queries are the push queries.
     let eval = evaluate(&EvalOptions {
         dir: ds.clone(),

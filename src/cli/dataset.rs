@@ -210,6 +210,10 @@ struct PushLabelFlags {
     /// Rapier chains: simulate only what a push can reach (as `sgdor push --local-physics`).
     #[arg(long)]
     local_physics: bool,
+    /// At most N push queries per scene, evenly spaced over its eligible ones (as `sgdor push
+    /// --queries`; default all). The others stay unlabelled, and a push-target training skips them.
+    #[arg(long)]
+    queries: Option<usize>,
 }
 
 impl PushLabelFlags {
@@ -228,6 +232,7 @@ impl PushLabelFlags {
             (self.robot.is_some(), "--robot"),
             (self.tip_link.is_some(), "--tip-link"),
             (self.local_physics, "--local-physics"),
+            (self.queries.is_some(), "--queries"),
         ]
         .into_iter()
         .find_map(|(given, name)| given.then_some(name))
@@ -257,6 +262,7 @@ impl PushLabelFlags {
         if self.local_physics {
             o.physics.local = sgdor::sim::local::LocalPhysics::on();
         }
+        o.queries_per_scene = self.queries;
         o.progress = true;
         Ok(o)
     }

@@ -205,6 +205,10 @@ pub struct PushLabelInfo {
     pub pushes: u32,
     /// Of them, failed (a blow-up; their gain is `null`).
     pub failures: u32,
+    /// At most this many push queries per scene were simulated (evenly spaced over its
+    /// eligible ones, as `sgdor push --queries`); absent: every eligible query.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub queries_per_scene: Option<u32>,
 }
 
 /// A scene's labels from one variant.

@@ -48,6 +48,10 @@ pub struct PushLabelOptions {
     pub model: PhysicsModel,
     /// Engine settings.
     pub engines: EngineOptions,
+    /// At most this many push queries per scene (evenly spaced over its eligible ones, as
+    /// `sgdor push --queries`); `None`: every eligible query. The others stay unlabelled (no
+    /// push union, no gains), so a push-target training ignores them.
+    pub queries_per_scene: Option<usize>,
     /// Show a progress bar.
     pub progress: bool,
 }
@@ -66,6 +70,7 @@ impl PushLabelOptions {
             physics: p.physics,
             model: p.model,
             engines: p.engines,
+            queries_per_scene: None,
             progress: false,
         }
     }
@@ -75,13 +80,16 @@ impl PushLabelOptions {
         if !(self.min_union.is_finite() && (0.0..=1.0).contains(&self.min_union)) {
             return Err(SettingError::new(Setting::MinUnion, format!("{} is outside [0, 1]", self.min_union)));
         }
+        if self.queries_per_scene == Some(0) {
+            return Err(SettingError::new(Setting::QueriesPerScene, "must be at least 1"));
+        }
         self.model.check_available()?;
         self.model.check_primitive(self.push.primitive)?;
         self.push.validate()
     }
 
     /// The benchmark options whose single-push trials these labels are: every scene, the
-    /// z-buffer labels' queries, no cap on queries, no ranker.
+    /// z-buffer labels' queries (capped as [`Self::queries_per_scene`]), no ranker.
     pub fn trial_options(&self) -> PushOptions {
         let mut o = PushOptions::new(self.dir.clone(), Vec::new());
         o.variant = LabelVariant::Zbuf;
@@ -92,6 +100,7 @@ impl PushLabelOptions {
         o.physics = self.physics;
         o.model = self.model;
         o.engines = self.engines.clone();
+        o.queries_per_scene = self.queries_per_scene;
         o
     }
 
@@ -103,6 +112,11 @@ impl PushLabelOptions {
             "push-labels/1|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{}",
             self.push, self.physics, self.model, self.engines, self.robot, robot_bytes, self.tip_link, self.min_union
         );
+        // Appended only when capped, so the fingerprints of uncapped label files stay as they were.
+        let text = match self.queries_per_scene {
+            Some(n) => format!("{text}|queries={n}"),
+            None => text,
+        };
         sha256_hex(text.as_bytes())
     }
 
@@ -114,6 +128,7 @@ impl PushLabelOptions {
             fingerprint: self.fingerprint(),
             pushes,
             failures,
+            queries_per_scene: self.queries_per_scene.map(|n| n as u32),
         }
     }
 }
