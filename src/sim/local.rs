@@ -184,7 +184,7 @@ pub fn freeze_out_of_reach(
     // The frozen colliders move onto one fixed anchor and their bodies are disabled. A body only
     // turned fixed stays in its sleeping chunk, and Rapier wakes the chunk whole into the awake
     // set: ~1,250 fixed bodies of a greenhouse row were then stepped with the ~150 the push moves,
-    // and with every body of the set counted active the narrow phase scanned all ~10k pairs each
+    // and with every body of the set counted active the narrow phase scanned all ~9,000 pairs each
     // step. A disabled body leaves the islands; its colliders, on the anchor at the same world
     // poses, still carry what rests on them, and pairs between two of them (one body now) drop.
     let anchor = world.bodies.insert(RigidBodyBuilder::fixed().build());

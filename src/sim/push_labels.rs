@@ -20,7 +20,7 @@ use crate::dataset::check::sha256_hex;
 use crate::dataset::manifest::read_manifest;
 use crate::dataset::scene_dir_name;
 use crate::dataset::scene_file::{read_labels, read_scene_file};
-use crate::error::{Setting, SettingError};
+use crate::error::SettingError;
 use crate::occlusion::{K, LabelVariant, PushLabelInfo, SceneLabels};
 use crate::util::lock::FolderLock;
 use crate::util::write_atomic;
@@ -70,22 +70,16 @@ impl PushLabelOptions {
             physics: p.physics,
             model: p.model,
             engines: p.engines,
-            queries_per_scene: None,
+            queries_per_scene: p.queries_per_scene,
             progress: false,
         }
     }
 
     /// Checks the settings that do not need the dataset.
     pub fn validate(&self) -> Result<(), SettingError> {
-        if !(self.min_union.is_finite() && (0.0..=1.0).contains(&self.min_union)) {
-            return Err(SettingError::new(Setting::MinUnion, format!("{} is outside [0, 1]", self.min_union)));
-        }
-        if self.queries_per_scene == Some(0) {
-            return Err(SettingError::new(Setting::QueriesPerScene, "must be at least 1"));
-        }
+        self.trial_options().validate_trials()?;
         self.model.check_available()?;
-        self.model.check_primitive(self.push.primitive)?;
-        self.push.validate()
+        self.model.check_primitive(self.push.primitive)
     }
 
     /// The benchmark options whose single-push trials these labels are: every scene, the

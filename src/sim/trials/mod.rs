@@ -128,6 +128,12 @@ impl PushOptions {
         if self.rankers.is_empty() {
             return Err(SettingError::new(Setting::Rankers, "name at least one ranker"));
         }
+        self.validate_trials()
+    }
+
+    /// Checks the settings that shape the trials themselves (query threshold and cap, push
+    /// parameters), whatever ranks them: what the push labels share with the benchmark.
+    pub fn validate_trials(&self) -> Result<(), SettingError> {
         if !(self.min_union.is_finite() && (0.0..=1.0).contains(&self.min_union)) {
             return Err(SettingError::new(Setting::MinUnion, format!("{} is outside [0, 1]", self.min_union)));
         }
