@@ -7,10 +7,10 @@ use parry3d::query::PointQuery;
 use parry3d::shape::Triangle;
 use sgdor::cloud::{CloudConfig, sample_scene};
 use sgdor::dataset::{GenerateOptions, generate_dataset, load_observation};
-use sgdor::observe::camera::{CameraPreset, CameraSet, View, ViewSource, look_at};
+use sgdor::observe::camera::{CameraPreset, CameraSet, Intrinsics, View, ViewSource, look_at};
 use sgdor::observe::fuse::back_project;
 use sgdor::observe::noise::{FlyingPixels, NoiseConfig, measure, stereo_sigma};
-use sgdor::observe::render::{NO_ORGAN, RenderScene, render};
+use sgdor::observe::render::{NO_ORGAN, RenderScene, pixel_ray, render};
 use sgdor::observe::run::{OBSERVATION_FORMAT, ObserveOptions, ObserveSettings, observe_dataset, observe_scene};
 use sgdor::observe::segment::Segmentation;
 use sgdor::observe::views::{AisleParams, ViewSet, aisle_views};
@@ -391,4 +391,72 @@ fn cameras_json_round_trips() {
     // Written again, the file reads back to the same values (a fixed point).
     let again: CameraSet = serde_json::from_str(&serde_json::to_string_pretty(&back).unwrap()).unwrap();
     assert_eq!(CameraSet::new(&again.to_views()), again);
+}
+
+/// The renderer (depth-ordered organs, per-row candidate spans) gives every pixel the least
+/// (time of impact, organ, face) over every triangle of the scene that parry's own ray–triangle
+/// test hits before the far range: brute force over all triangles on a default scene, from
+/// aisle poses at a reduced resolution (same field of view) and from a pose inside the canopy,
+/// where leaves pass close and edge-on.
+#[test]
+fn rendered_pixels_are_the_nearest_parry_hit_over_every_triangle() {
+    use parry3d::query::details::local_ray_intersection_with_triangle;
+    let scene = generate_scene(&PlantConfig::default(), 4);
+    let rs = RenderScene::new(&scene).unwrap();
+    let p = CameraPreset::D405;
+    let mut sensor = p.sensor();
+    sensor.intrinsics = Intrinsics::from_fov(64, 40, 87.0, 58.0);
+    // The three aisle views (at this resolution) that see the most plant.
+    let mut aisle: Vec<(usize, View)> = aisle_views(&AisleParams::default(), &scene, p)
+        .into_iter()
+        .map(|mut v| {
+            v.sensor = sensor;
+            (render(&rs, &v).organ.iter().filter(|o| **o != NO_ORGAN).count(), v)
+        })
+        .collect();
+    aisle.sort_by_key(|a| std::cmp::Reverse(a.0));
+    let mut views: Vec<View> = aisle.into_iter().take(3).map(|(_, v)| v).collect();
+    let fruit = scene.organs.iter().find(|o| o.class == OrganClass::Fruit).expect("a fruit");
+    let (lo, hi) = fruit.mesh.bounds();
+    let c = (lo + hi) * 0.5;
+    let target = Vector3::new(c.x as f64, c.y as f64, c.z as f64);
+    views.push(View {
+        pose: look_at(target + Vector3::new(0.12, -0.15, 0.05), target, Vector3::z()).unwrap(),
+        sensor,
+        ..views[0].clone()
+    });
+    let mut hits = 0;
+    for v in &views {
+        let r = render(&rs, v);
+        let limit = (v.sensor.max_range * (1.0 + 1e-4)) as f32;
+        for b in 0..r.height {
+            for a in 0..r.width {
+                let ray = pixel_ray(v, a, b);
+                let mut best: Option<(f32, u32, u32)> = None;
+                for o in &scene.organs {
+                    for f in 0..o.mesh.faces.len() {
+                        let [ta, tb, tc] = o.mesh.triangle(f);
+                        let Some(hit) = local_ray_intersection_with_triangle(ta, tb, tc, &ray) else { continue };
+                        let cand = (hit.0.time_of_impact, o.id, f as u32);
+                        if cand.0 < limit && best.is_none_or(|b| cand < b) {
+                            best = Some(cand);
+                        }
+                    }
+                }
+                let px = (b * r.width + a) as usize;
+                match best {
+                    None => assert_eq!(r.organ[px], NO_ORGAN, "pixel ({a}, {b}) hit nothing"),
+                    Some((toi, organ, face)) => {
+                        hits += 1;
+                        assert_eq!(
+                            (r.depth[px].to_bits(), r.organ[px], r.face[px]),
+                            (toi.to_bits(), organ, face),
+                            "pixel ({a}, {b})"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(hits > 1_500, "only {hits} of {} pixels hit: the views miss the plants", 4 * 64 * 40);
 }

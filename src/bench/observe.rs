@@ -1,5 +1,5 @@
 //! Throughput of `observe` (`sgdor bench observe`): views per second at the D405's 1280×720 on
-//! generated scenes (default plant config, seeds 1..=scenes), with the default `aisle` view set
+//! generated scenes (a generator preset's plant config, seeds 1..=scenes), with the default `aisle` view set
 //! and noise, `gt` segmentation. Timed on a private one-thread rayon pool and on a pool with
 //! every thread; "render" is the rasteriser alone, "observe" the whole scene pipeline (render,
 //! noise, back-projection, voxel fusion, segmentation; no files). Scene generation and cloud
@@ -10,13 +10,14 @@
 //! elsewhere), with the load average at the start.
 
 use crate::cloud::{CloudConfig, sample_scene};
+use crate::dataset::Preset;
 use crate::observe::camera::CameraPreset;
 use crate::observe::noise::NoiseConfig;
 use crate::observe::render::{RenderScene, render};
 use crate::observe::run::{OBSERVATION_FORMAT, ObserveSettings, observe_scene};
 use crate::observe::segment::Segmentation;
 use crate::observe::views::{AisleParams, ViewSet, aisle_views};
-use crate::plant::{PlantConfig, generate_scene};
+use crate::plant::generate_scene;
 use anyhow::Result;
 use std::fmt;
 use std::time::Instant;
@@ -26,6 +27,8 @@ use std::time::Instant;
 pub struct BenchOptions {
     /// Generated scenes (seeds 1..=scenes).
     pub scenes: u64,
+    /// Generator preset of the scenes.
+    pub preset: Preset,
 }
 
 /// Measured throughput.
@@ -33,6 +36,8 @@ pub struct BenchOptions {
 pub struct BenchReport {
     /// Scenes observed.
     pub scenes: u64,
+    /// Generator preset of the scenes.
+    pub preset: Preset,
     /// Views over all scenes.
     pub views: usize,
     /// Pixels per view.
@@ -70,8 +75,8 @@ impl fmt::Display for BenchReport {
         let v = self.views as f64;
         write!(
             f,
-            "observe: {} scenes, {} aisle views (d405, {} px each)",
-            self.scenes, self.views, self.pixels_per_view
+            "observe: {} {} scenes, {} aisle views (d405, {} px each)",
+            self.scenes, self.preset, self.views, self.pixels_per_view
         )?;
         if let Some(l) = self.load {
             write!(f, "; load average {l:.1} at the start")?;
@@ -103,7 +108,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         voxel_size: CloudConfig::default().voxel_size,
         images: false,
     };
-    let cfg = PlantConfig::default();
+    let cfg = opts.preset.config().plant;
     let scenes: Vec<_> = (1..=opts.scenes)
         .map(|seed| {
             let scene = generate_scene(&cfg, seed);
@@ -150,6 +155,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     };
     Ok(BenchReport {
         scenes: opts.scenes,
+        preset: opts.preset,
         views,
         pixels_per_view: camera.sensor().intrinsics.pixels(),
         threads,

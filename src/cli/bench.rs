@@ -109,6 +109,9 @@ pub enum BenchCommand {
         /// Generated scenes (seeds 1..=N).
         #[arg(long, default_value_t = 3)]
         scenes: u64,
+        /// Generator preset of the scenes: default or greenhouse.
+        #[arg(long, default_value = "default", value_parser = super::dataset::generator_preset())]
+        preset: String,
     },
     /// Label agreement: the z-buffer against orthographic rays on generated scenes (mean |ΔU|,
     /// signed bias, silhouette ratio, dominant-occluder agreement).
@@ -182,8 +185,9 @@ impl BenchCommand {
             BenchCommand::Label { scenes, rays, blades } => {
                 println!("{}", bench::label::run(&bench::label::BenchOptions { scenes, rays, blades })?);
             }
-            BenchCommand::Observe { scenes } => {
-                println!("{}", bench::observe::run(&bench::observe::BenchOptions { scenes })?);
+            BenchCommand::Observe { scenes, preset } => {
+                let preset = super::dataset::parse_preset(&preset)?;
+                println!("{}", bench::observe::run(&bench::observe::BenchOptions { scenes, preset })?);
             }
             BenchCommand::Agreement { scenes, voxel_centre } => {
                 let splat = if voxel_centre { SplatAt::VoxelCentre } else { SplatAt::StoredPoint };

@@ -10,9 +10,9 @@
 use super::camera::View;
 use super::render::{NO_ORGAN, RenderScene, Rendered};
 use crate::cloud::sample::voxel_key;
+use crate::util::{FastMap as HashMap, FastSet as HashSet};
 use nalgebra::Vector3;
 use parry3d::math::Vec3;
-use std::collections::{HashMap, HashSet};
 
 /// A voxel key of one organ.
 pub type OrganVoxel = (u32, [i32; 3]);

@@ -3,7 +3,7 @@
 //! The renderer is the labels' triangle rasteriser ([`crate::occlusion::raster`]) with its
 //! general pinhole projection: every (pixel, triangle) answer is parry's ray–triangle test on
 //! the pixel-centre ray, and a pixel keeps the nearest hit over all organs (ties: the lower
-//! organ id). Rays are scaled to unit depth along the optical axis, so a hit's time of impact
+//! organ id, then the lower face). Rays are scaled to unit depth along the optical axis, so a hit's time of impact
 //! is its depth z. Triangles are two-sided. Surfaces beyond the sensor's far range are not
 //! rendered (they could give no valid depth and hide nothing nearer).
 
@@ -154,11 +154,19 @@ pub fn render(rs: &RenderScene, view: &View) -> Rendered {
     let half = (tx * tx + ty * ty).sqrt().atan() + 1e-3;
     let cull = Cull::Persp { eye, d: -rz, half, max_z: limit + 1e-3 };
     let mut zb = FirstHit::new(grid, pinhole_rays(view), rz, limit);
-    for (i, o) in rs.organs.iter().enumerate() {
-        if o.normals.is_empty() || !cull.keep(o.centre, o.radius) {
-            continue;
-        }
-        zb.pass(i as u32, &o.raster, &cull);
+    // Nearest organs first (by the near side of their bounding spheres): the z-buffer then
+    // skips more of the ray tests behind what is already drawn. The pixels do not depend on the
+    // order (see `FirstHit::pass`).
+    let mut order: Vec<(f32, u32)> = rs
+        .organs
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| !o.normals.is_empty() && cull.keep(o.centre, o.radius))
+        .map(|(i, o)| ((o.centre - eye).dot(rz) - o.radius, i as u32))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for (_, i) in order {
+        zb.pass(i, &rs.organs[i as usize].raster, &cull);
     }
     let depth = zb.toi.iter().zip(&zb.organ).map(|(t, o)| if *o == NO_ORGAN { f32::INFINITY } else { *t }).collect();
     Rendered { width: k.width, height: k.height, depth, organ: zb.organ, face: zb.tri }

@@ -34,12 +34,12 @@ use crate::error::{Setting, SettingError};
 use crate::occlusion::{LabelVariant, SceneLabels};
 use crate::plant::{OrganClass, Scene};
 use crate::util::write_atomic;
+use crate::util::{FastMap as HashMap, FastSet as HashSet};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use parry3d::math::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -187,7 +187,7 @@ pub fn observe_scene(
     let rs = RenderScene::new(scene)?;
     let s = settings.voxel_size as f32;
     let mut sums = VoxelSums::default();
-    let mut seen: HashSet<OrganVoxel> = HashSet::new();
+    let mut seen: HashSet<OrganVoxel> = HashSet::default();
     let mut summary =
         ObservationSummary { format: SUMMARY_FORMAT.to_string(), views: views.len() as u32, ..Default::default() };
     let mut images = Vec::new();

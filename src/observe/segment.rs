@@ -21,12 +21,13 @@
 use super::fuse::OrganVoxel;
 use crate::error::{Setting, SettingError, UnknownName};
 use crate::plant::OrganClass;
+use crate::util::FastMap as HashMap;
 use crate::util::derive_seed;
 use anyhow::{Result, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use std::fmt;
 
 /// Salt of the segmentation stream.
@@ -218,7 +219,7 @@ pub fn segment(voxels: &[OrganVoxel], classes: &[OrganClass], seg: &Segmentation
         start = end;
     }
     // 2. Merges of touching pieces of different leaves.
-    let mut leaf_at: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
+    let mut leaf_at: HashMap<[i32; 3], Vec<u32>> = HashMap::default();
     for (i, v) in voxels.iter().enumerate() {
         if class_of(v.0) == OrganClass::Leaf {
             leaf_at.entry(v.1).or_default().push(piece_of[i]);
@@ -250,7 +251,7 @@ pub fn segment(voxels: &[OrganVoxel], classes: &[OrganClass], seg: &Segmentation
     }
     // 3. Groups, their voxel counts per organ, drops and numbering.
     let roots: Vec<u32> = (0..piece_organ.len() as u32).map(|p| find(&mut parent, p)).collect();
-    let mut members: HashMap<u32, Vec<usize>> = HashMap::new();
+    let mut members: HashMap<u32, Vec<usize>> = HashMap::default();
     for i in 0..voxels.len() {
         members.entry(roots[piece_of[i] as usize]).or_default().push(i);
     }

@@ -215,6 +215,62 @@ pub(crate) struct Grid {
 /// Inclusive pixel index ranges.
 type Rect = (i32, i32, i32, i32);
 
+/// Candidate pixels of one triangle: its rect, and for a pinhole view of a triangle wholly in
+/// front of the near plane, the projected triangle that narrows each row of the rect.
+pub(crate) struct Cover {
+    rect: Rect,
+    tri: Option<Projected>,
+}
+
+/// A triangle projected into a pinhole grid, for [`Cover::row`].
+#[derive(Clone, Copy)]
+struct Projected {
+    /// Vertices, pixel units as [`Grid::rect`] counts them.
+    p: [(f32, f32); 3],
+    /// The rounding margin of the triangle's rect, pixels.
+    m: f32,
+    /// Slack for the span arithmetic's own rounding, pixels.
+    slack: f32,
+}
+
+impl Cover {
+    /// Candidate columns of row `b` (inclusive), `None` when the row has none: the centres
+    /// within the margin of the projected triangle in both axes, i.e. the rect's test applied
+    /// to the triangle's slice through the row. Pixels outside it lie outside the rect's own
+    /// bound for that slice, so the row span keeps every pixel the rect would have hit.
+    fn row(&self, b: i32) -> Option<(i32, i32)> {
+        let (a_lo, a_hi) = (self.rect.0, self.rect.1);
+        let Some(Projected { p, m, slack }) = self.tri else { return Some((a_lo, a_hi)) };
+        let g = m + slack;
+        let yc = b as f32 + 0.5;
+        let (y0, y1) = (yc - g, yc + g);
+        let (mut xl, mut xh) = (f32::INFINITY, f32::NEG_INFINITY);
+        for i in 0..3 {
+            let (u, v) = (p[i], p[(i + 1) % 3]);
+            if u.1 >= y0 && u.1 <= y1 {
+                (xl, xh) = (xl.min(u.0), xh.max(u.0));
+            }
+            for y in [y0, y1] {
+                if (u.1 < y) != (v.1 < y) {
+                    let t = ((y - u.1) / (v.1 - u.1)).clamp(0.0, 1.0);
+                    let x = (u.0 + t * (v.0 - u.0)).clamp(u.0.min(v.0), u.0.max(v.0));
+                    (xl, xh) = (xl.min(x), xh.max(x));
+                }
+            }
+        }
+        if xl.is_nan() || xh.is_nan() {
+            return Some((a_lo, a_hi));
+        }
+        if xl > xh {
+            return None;
+        }
+        let lo = (xl - 0.5 - g).max(a_lo as f32 - 1.0).ceil() as i32;
+        let hi = (xh - 0.5 + g).min(a_hi as f32 + 1.0).floor() as i32;
+        let r = (lo.max(a_lo), hi.min(a_hi));
+        (r.0 <= r.1).then_some(r)
+    }
+}
+
 impl Grid {
     /// Pixels `a0..=a1 × b0..=b1` with `ray(a, b)` through each centre. `proj` must agree with
     /// the rays up to rounding.
@@ -298,6 +354,11 @@ impl Grid {
     /// barycentric slack β = 16 ε (|o| + |p|) L / d_min, which grows the accepted region by at
     /// most 3 β L. Seen nearly edge-on, d_min → 0 and the margin takes the whole grid.
     fn coverage(&self, t: &Tri) -> Option<Rect> {
+        self.cover(t).map(|c| c.rect)
+    }
+
+    /// [`Self::coverage`] with the projected triangle for row spans where there is one.
+    fn cover(&self, t: &Tri) -> Option<Cover> {
         let rr = self.r_origin + t.r;
         match self.proj {
             Proj::Ortho { u, v, off_u, off_v, inv_s } => {
@@ -309,7 +370,9 @@ impl Grid {
                 let beta = 16.0 * EPS * rr * t.l / dmin;
                 let m =
                     if dmin > 0.0 { BASE_MARGIN + (8.0 * EPS * rr + 3.0 * beta * t.l) * inv_s } else { f32::INFINITY };
-                self.rect((xa.min(xb).min(xc), ya.min(yb).min(yc)), (xa.max(xb).max(xc), ya.max(yb).max(yc)), m)
+                let rect =
+                    self.rect((xa.min(xb).min(xc), ya.min(yb).min(yc)), (xa.max(xb).max(xc), ya.max(yb).max(yc)), m);
+                rect.map(|rect| Cover { rect, tri: None })
             }
             Proj::Persp { eye, u, v, d, pitch } => {
                 let cam = |p: Vec3| {
@@ -321,7 +384,7 @@ impl Grid {
                     let s = 1.0 / (p.z * pitch);
                     (p.x * s, p.y * s)
                 };
-                self.pinhole_rect(t, eye, &q, rr, pitch, project)
+                self.pinhole_rect(t, eye, &q, rr, pitch, project).map(|(rect, _)| Cover { rect, tri: None })
             }
             Proj::Pinhole { eye, rx, ry, rz, fx, fy, cx, cy } => {
                 let cam = |p: Vec3| {
@@ -335,7 +398,7 @@ impl Grid {
                     let s = 1.0 / p.z;
                     (fx * (p.x * s) + ox, fy * (p.y * s) + oy)
                 };
-                self.pinhole_rect(t, eye, &q, rr, 1.0 / fx.max(fy), project)
+                self.pinhole_rect(t, eye, &q, rr, 1.0 / fx.max(fy), project).map(|(rect, tri)| Cover { rect, tri })
             }
         }
     }
@@ -343,7 +406,9 @@ impl Grid {
     /// Candidate pixels of triangle `t` seen by a pinhole at `eye`: `q` its vertices in camera
     /// coordinates (z along the view), `rr` the rounding bound of [`Self::coverage`], `pitch`
     /// the tangent-plane extent of a pixel (the smallest, for unequal focal lengths), `project` camera
-    /// coordinates (z ≥ [`NEAR`]) to pixel units.
+    /// coordinates (z ≥ [`NEAR`]) to pixel units. With the rect, where the whole triangle is in
+    /// front of the near plane with a finite margin: its projected vertices, the margin and the
+    /// slack for [`Cover::row`].
     fn pinhole_rect(
         &self,
         t: &Tri,
@@ -352,7 +417,7 @@ impl Grid {
         rr: f32,
         pitch: f32,
         project: impl Fn(Vec3) -> (f32, f32),
-    ) -> Option<Rect> {
+    ) -> Option<(Rect, Option<Projected>)> {
         let (zmin, zmax) = (q[0].z.min(q[1].z).min(q[2].z), q[0].z.max(q[1].z).max(q[2].z));
         // Rays run forward (z grows along them): a triangle wholly behind the eye is never hit.
         if zmax < -1e-6 {
@@ -376,6 +441,14 @@ impl Grid {
         };
         if zmin >= NEAR {
             q.iter().for_each(|p| add(*p));
+            if m.is_finite() && m < 1e6 {
+                let p = [project(q[0]), project(q[1]), project(q[2])];
+                let size = p.iter().fold(0.0f32, |s, v| s.max(v.0.abs()).max(v.1.abs()));
+                // The span arithmetic's own rounding: a few ulp of the largest coordinate,
+                // bounded far above by this slack.
+                let slack = 1e-2 + 1e-5 * size;
+                return self.rect(lo, hi, m).map(|r| (r, Some(Projected { p, m, slack })));
+            }
         } else {
             // Near-plane clip: the part in front of NEAR projects normally.
             let (front, nf) = clip(q, NEAR, true);
@@ -389,13 +462,13 @@ impl Grid {
             }
             let (bx, by) = (self.tan_u * NEAR + 1e-6, self.tan_v * NEAR + 1e-6);
             if nb > 0 && xl <= bx && xh >= -bx && yl <= by && yh >= -by {
-                return Some(self.full());
+                return Some((self.full(), None));
             }
             if nf == 0 {
                 return None;
             }
         }
-        self.rect(lo, hi, m)
+        self.rect(lo, hi, m).map(|r| (r, None))
     }
 }
 
@@ -692,38 +765,50 @@ impl FirstHit {
     }
 
     /// Rasterises `organ`'s kept chunks: a pixel takes a triangle's hit when it is strictly
-    /// nearer than the current one (equal times keep the earlier organ and triangle). A pixel
-    /// whose current hit is nearer than the triangle's nearest vertex depth (less a margin far
-    /// above rounding) skips the test: the ray's time of impact is its hit's depth.
+    /// nearer than the current one, or equally near with a lower (organ, triangle) pair. Each
+    /// pixel so ends with the least (time, organ, triangle) over every hit, whatever order the
+    /// organs are passed in; a caller passes the nearest first so that more pixels take the
+    /// depth skip of [`Self::draw`].
     pub fn pass(&mut self, organ: u32, mesh: &RasterMesh, cull: &Cull) {
-        let w = self.grid.w;
-        let eye = self.rays.eye;
         for ch in &mesh.chunks {
             if !cull.keep(ch.centre, ch.radius) {
                 continue;
             }
             for (ti, t) in mesh.tris[ch.start as usize..ch.end as usize].iter().enumerate() {
-                let Some((a_lo, a_hi, b_lo, b_hi)) = self.grid.coverage(t) else { continue };
-                let z = |p: Vec3| (p - eye).dot(self.axis);
-                let zmin = z(t.a).min(z(t.b)).min(z(t.c));
-                let floor = zmin - 1e-5 * zmin.abs() - 1e-6;
-                for b in b_lo..=b_hi {
-                    let (bb, row) = ((b - self.grid.b0) as usize, (b - self.grid.b0) as usize * w);
-                    for a in a_lo..=a_hi {
-                        let aa = (a - self.grid.a0) as usize;
-                        let px = row + aa;
-                        let cur = self.toi[px];
-                        if cur <= floor {
-                            continue;
-                        }
-                        if let Some(toi) = t.toi(&self.rays.ray(aa, bb))
-                            && toi < cur
-                        {
-                            self.toi[px] = toi;
-                            self.organ[px] = organ;
-                            self.tri[px] = ch.start + ti as u32;
-                        }
-                    }
+                if let Some(cover) = self.grid.cover(t) {
+                    self.draw(organ, ch.start + ti as u32, t, &cover);
+                }
+            }
+        }
+    }
+
+    /// Draws one triangle over its candidate pixels. A pixel whose current hit is nearer than
+    /// the triangle's nearest vertex depth (less a margin far above rounding) skips the test:
+    /// the ray's time of impact is its hit's depth, so the triangle cannot win there.
+    fn draw(&mut self, organ: u32, tri: u32, t: &Tri, cover: &Cover) {
+        let w = self.grid.w;
+        let eye = self.rays.eye;
+        let z = |p: Vec3| (p - eye).dot(self.axis);
+        let zmin = z(t.a).min(z(t.b)).min(z(t.c));
+        let floor = zmin - 1e-5 * zmin.abs() - 1e-6;
+        let (_, _, b_lo, b_hi) = cover.rect;
+        for b in b_lo..=b_hi {
+            let Some((a_lo, a_hi)) = cover.row(b) else { continue };
+            let (bb, row) = ((b - self.grid.b0) as usize, (b - self.grid.b0) as usize * w);
+            for a in a_lo..=a_hi {
+                let aa = (a - self.grid.a0) as usize;
+                let px = row + aa;
+                let cur = self.toi[px];
+                if cur <= floor {
+                    continue;
+                }
+                if let Some(toi) = t.toi(&self.rays.ray(aa, bb))
+                    && (toi < cur
+                        || (toi == cur && self.organ[px] != u32::MAX && (organ, tri) < (self.organ[px], self.tri[px])))
+                {
+                    self.toi[px] = toi;
+                    self.organ[px] = organ;
+                    self.tri[px] = tri;
                 }
             }
         }

@@ -1,4 +1,4 @@
-//! Small shared helpers: atomic file writes, seed derivation, CSV files as typed rows
+//! Small shared helpers: fast hash maps ([`FastMap`]), atomic file writes, seed derivation, CSV files as typed rows
 //! ([`csv_rows`], [`csv_fields`]), terminal tables ([`text_table`]), folder locks ([`lock`]) and
 //! multi-file outputs committed together ([`staged`]).
 //!
@@ -16,6 +16,14 @@ pub mod text_table;
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
+
+/// A hash map with foldhash's fixed-seed hasher: several times faster than the standard
+/// library's SipHash on small keys (voxel indices), and the same hashes on every run. Nothing
+/// may depend on its iteration order.
+pub type FastMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::FixedState>;
+
+/// The set of [`FastMap`].
+pub type FastSet<K> = std::collections::HashSet<K, foldhash::fast::FixedState>;
 
 /// Writes `bytes` to `path` by writing a sibling temp file and renaming it into place.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
