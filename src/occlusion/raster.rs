@@ -215,6 +215,11 @@ pub(crate) struct Grid {
 /// Inclusive pixel index ranges.
 type Rect = (i32, i32, i32, i32);
 
+/// Whether a rounding margin (pixels) bounds the candidates; past it a triangle takes the grid.
+fn bounded(m: f32) -> bool {
+    m.is_finite() && m < 1e6
+}
+
 /// Candidate pixels of one triangle: its rect, and for a pinhole view of a triangle wholly in
 /// front of the near plane, the projected triangle that narrows each row of the rect.
 pub(crate) struct Cover {
@@ -333,7 +338,7 @@ impl Grid {
 
     /// Pixel rect of the centres in `[lo, hi]` (pixel units) grown by `m`, clipped to the grid.
     fn rect(&self, lo: (f32, f32), hi: (f32, f32), m: f32) -> Option<Rect> {
-        if !(m.is_finite() && m < 1e6) {
+        if !bounded(m) {
             return Some(self.full());
         }
         let (fa0, fa1) = (self.a0 as f32 - 1.0, (self.a0 + self.w as i32) as f32 + 1.0);
@@ -434,15 +439,14 @@ impl Grid {
         };
         let mut lo = (f32::INFINITY, f32::INFINITY);
         let mut hi = (f32::NEG_INFINITY, f32::NEG_INFINITY);
-        let mut add = |p: Vec3| {
-            let (x, y) = project(p);
+        let mut add = |(x, y): (f32, f32)| {
             lo = (lo.0.min(x), lo.1.min(y));
             hi = (hi.0.max(x), hi.1.max(y));
         };
         if zmin >= NEAR {
-            q.iter().for_each(|p| add(*p));
-            if m.is_finite() && m < 1e6 {
-                let p = [project(q[0]), project(q[1]), project(q[2])];
+            let p = q.map(&project);
+            p.iter().for_each(|v| add(*v));
+            if bounded(m) {
                 let size = p.iter().fold(0.0f32, |s, v| s.max(v.0.abs()).max(v.1.abs()));
                 // The span arithmetic's own rounding: a few ulp of the largest coordinate,
                 // bounded far above by this slack.
@@ -452,7 +456,7 @@ impl Grid {
         } else {
             // Near-plane clip: the part in front of NEAR projects normally.
             let (front, nf) = clip(q, NEAR, true);
-            front[..nf].iter().for_each(|p| add(*p));
+            front[..nf].iter().for_each(|p| add(project(*p)));
             // The sliver at z < NEAR is visible only inside the view cone there,
             // |x| ≤ tan_u z ≤ tan_u NEAR: if it reaches that box, test every pixel.
             let (back, nb) = clip(q, NEAR, false);
