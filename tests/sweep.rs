@@ -132,6 +132,64 @@ fn shards_merged_equal_the_unsharded_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not finished"));
 }
 
+#[test]
+fn a_partial_report_tabulates_the_finished_cells_and_equals_the_full_report_once_all_are_done() {
+    let (t, s) = setup();
+    let out = t.path().join("out");
+    sweep(&s, &out, &["--shard", "0/2"]);
+    let (o, arg) = (t.path().join("p.csv"), out.to_str().unwrap());
+    let report = |extra: &[&str], csv: &Path| {
+        let mut a = vec!["report", arg, "--table", "2", "--ranker", "silhouette", "--out", csv.to_str().unwrap()];
+        a.extend_from_slice(extra);
+        sgdor(&a)
+    };
+    // Without --partial an unfinished sweep is refused with the way out named, and nothing written.
+    let r = report(&[], &o);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--partial"), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!o.exists());
+    let r = report(&["--partial"], &o);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let md = std::fs::read_to_string(o.with_extension("md")).unwrap();
+    // Shard 0/2 ran cells 0 and 2 (per_node 1 and 2, replicate 0); cells 1 and 3 are replicate 1.
+    assert!(
+        md.contains("**Partial:** 2 of 4 cells finished; not yet: plant.leaf.per_node=1 (replicate 1), plant.leaf.per_node=2 (replicate 1)."),
+        "{md}"
+    );
+    // The one row averages the two finished cells' silhouette NDCG@3.
+    let eval: Vec<f64> = [0, 2]
+        .iter()
+        .flat_map(|c| {
+            std::fs::read_to_string(out.join(format!("cells/{c:04}/eval.csv")))
+                .unwrap()
+                .lines()
+                .map(String::from)
+                .collect::<Vec<_>>()
+        })
+        .filter(|l| l.contains(",silhouette,zbuf,"))
+        .map(|l| l.split(',').nth(9).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(eval.len(), 2);
+    let row = std::fs::read_to_string(&o).unwrap().lines().nth(1).unwrap().to_string();
+    assert!(row.starts_with(&format!("M0,{:.3},", (eval[0] + eval[1]) / 2.0)), "{row} vs {eval:?}");
+    // Finished, the partial report is the full one, byte for byte.
+    sweep(&s, &out, &[]);
+    let full = t.path().join("f.csv");
+    assert!(report(&[], &full).status.success());
+    assert!(report(&["--partial"], &o).status.success());
+    for ext in ["csv", "md"] {
+        assert_eq!(
+            std::fs::read(full.with_extension(ext)).unwrap(),
+            std::fs::read(o.with_extension(ext)).unwrap(),
+            "{ext}"
+        );
+    }
+    // The push table needs the finished sweep's pairs.csv.
+    let r = sgdor(&["report", arg, "--table", "push", "--partial", "--out", o.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("pairs.csv"));
+}
+
 /// Rows of a CSV file keyed by the named columns, each row as column → value.
 fn csv_maps(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
     let mut r = csv::Reader::from_path(path).unwrap();

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use clap::builder::PossibleValue;
 use sgdor::report::plots::draw_sweep_plots;
-use sgdor::report::tables::{PaperTable, paper_table, write_table};
+use sgdor::report::tables::{PaperTable, paper_table, partial_paper_table, write_table};
 use sgdor::sweep::{SweepOptions, merge_sweeps, run_sweep};
 use std::path::PathBuf;
 
@@ -105,12 +105,20 @@ pub struct ReportArgs {
     /// Output CSV (a Markdown copy is written beside it as .md).
     #[arg(long)]
     out: PathBuf,
+    /// Tabulate the cells finished so far, of a sweep still running or stopped (Tables II–IV; the
+    /// caption names the cells not finished yet).
+    #[arg(long)]
+    partial: bool,
 }
 
 impl ReportArgs {
     /// Makes the table, writes CSV and Markdown, prints the Markdown.
     pub fn run(self) -> Result<()> {
-        let t = paper_table(&self.sweep, self.table, &self.ranker)?;
+        let t = if self.partial {
+            partial_paper_table(&self.sweep, self.table, &self.ranker)?
+        } else {
+            paper_table(&self.sweep, self.table, &self.ranker)?
+        };
         write_table(&t, &self.out)?;
         print!("{}", t.markdown());
         Ok(())

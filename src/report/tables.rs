@@ -7,14 +7,16 @@
 //! * `push`: the paired comparison of the rankers on the push benchmark, from the sweep's pooled
 //!   `pairs.csv` (every pair, gain@1, gain@3 and success, per group of cells).
 //!
-//! Rows of Tables II–IV average over the sweep's seed replicates.
+//! Rows of Tables II–IV average over the sweep's seed replicates. [`partial_paper_table`] makes
+//! Tables II–IV from the cells finished so far, for a sweep that is still running or stopped.
 
 use crate::error::UnknownName;
 use crate::metrics::paired::{Keyed, PairRow, PairedOptions, compare_paired, pair_by_query};
 use crate::occlusion::LabelVariant;
 use crate::rank::eval::EvalRow;
 use crate::sweep::rows::EvalQueryRow;
-use crate::util::csv_rows::{Columns, read_rows};
+use crate::sweep::run::finished_cells;
+use crate::util::csv_rows::{Columns, Rows, read_rows};
 use crate::util::write_atomic;
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
@@ -169,8 +171,48 @@ fn sweep_identity(sweep: &Path) -> (String, String) {
 pub fn paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
     match which {
         PaperTable::Push => pairs_table(sweep),
-        PaperTable::Ii | PaperTable::Iii | PaperTable::Iv => eval_table(sweep, which, ranker),
+        PaperTable::Ii | PaperTable::Iii | PaperTable::Iv => {
+            let path = sweep.join("eval.csv");
+            if !path.is_file() {
+                bail!(
+                    "{}: cannot read (run the sweep to the end first, or pass --partial to tabulate the cells finished so far)",
+                    path.display()
+                );
+            }
+            // The sweep's eval.csv: the cell columns (cell, axis paths, replicate), then the eval row.
+            let file = read_rows::<EvalRow>(&path, Columns::HeaderAnyPrefix)?;
+            eval_table(sweep, &file, &path.display().to_string(), which, ranker)
+        }
     }
+}
+
+/// Tables II–IV from the cells of a sweep finished so far (while it runs, or after it stopped):
+/// the rows those cells make, the caption naming the cells not finished yet. On a finished sweep
+/// it is [`paper_table`]'s table.
+pub fn partial_paper_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
+    if which == PaperTable::Push {
+        bail!(
+            "--partial makes Tables II–IV; the push table needs the finished sweep's pairs.csv (run the sweep to the end, or merge its shards)"
+        );
+    }
+    let finished = finished_cells(sweep)?;
+    let done = finished.total - finished.unfinished.len();
+    if done == 0 {
+        bail!("{}: no cell of this sweep has finished yet", sweep.join("cells").display());
+    }
+    let source = format!("the finished cells' eval.csv under {}", sweep.join("cells").display());
+    let mut t = eval_table(sweep, &finished.eval, &source, which, ranker)?;
+    if !finished.unfinished.is_empty() {
+        let replicated = finished.unfinished.iter().any(|(_, r)| *r > 0);
+        let missing: Vec<String> = finished
+            .unfinished
+            .iter()
+            .map(|(axes, r)| if replicated { format!("{axes} (replicate {r})") } else { axes.clone() })
+            .collect();
+        t.caption +=
+            &format!(" **Partial:** {done} of {} cells finished; not yet: {}.", finished.total, missing.join(", "));
+    }
+    Ok(t)
 }
 
 /// The push benchmark's paired table: one row per (group of cells, pair of rankers, metric) of
@@ -230,14 +272,9 @@ pub fn pairs_table(sweep: &Path) -> Result<Table> {
     Ok(Table { header, rows, caption })
 }
 
-/// Tables II–IV from a sweep folder's `eval.csv`.
-fn eval_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
-    let path = sweep.join("eval.csv");
-    if !path.is_file() {
-        bail!("{}: cannot read (run the sweep first)", path.display());
-    }
-    // The sweep's eval.csv: the cell columns (cell, axis paths, replicate), then the eval row.
-    let file = read_rows::<EvalRow>(&path, Columns::HeaderAnyPrefix)?;
+/// Tables II–IV from a sweep's eval rows (`source` names where they were read, for errors), each
+/// after its cell columns; the Δ columns read the cells' `eval_queries.csv` under `sweep`.
+fn eval_table(sweep: &Path, file: &Rows<EvalRow>, source: &str, which: PaperTable, ranker: &str) -> Result<Table> {
     let c_key = file.prefix.iter().position(|h| h == "train.variant");
     let c_cell = file.prefix.iter().position(|h| h == "cell");
     let c_replicate = file.prefix.iter().position(|h| h == "replicate");
@@ -304,8 +341,7 @@ fn eval_table(sweep: &Path, which: PaperTable, ranker: &str) -> Result<Table> {
     }
     let Some(first_variant) = first_variant else {
         bail!(
-            "{}: no rows of ranker `{ranker}` (a sweep with `[train] enabled = true` evaluates its models as `model:cell`)",
-            path.display()
+            "{source}: no rows of ranker `{ranker}` (a sweep with `[train] enabled = true` evaluates its models as `model:cell`)"
         );
     };
     let order: &[&str] = if which == PaperTable::Iv { &VARIANT_ORDER } else { &KEY_ORDER };

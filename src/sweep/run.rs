@@ -417,6 +417,55 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     })
 }
 
+/// The finished cells of a sweep folder, read without writing anything (the sweep may still be
+/// running: a cell counts once its `cell.json`, written last, exists).
+#[derive(Clone, Debug)]
+pub struct FinishedCells {
+    /// Cells in the whole sweep.
+    pub total: usize,
+    /// Each finished cell's `eval.csv` rows after its cell columns (cell, axis paths, replicate),
+    /// in cell order; `prefix` names those columns, as in the final `eval.csv`.
+    pub eval: crate::util::csv_rows::Rows<EvalRow>,
+    /// Axis labels (`train.variant=A1`, replicate) of the cells not finished yet, in cell order.
+    pub unfinished: Vec<(String, u32)>,
+}
+
+/// Reads the `eval.csv` of every finished cell of the sweep in `out`, by the scenario the folder
+/// stores (`scenario.toml`); a cell file of another cell or with a renamed column is an error
+/// naming the file.
+pub fn finished_cells(out: &Path) -> Result<FinishedCells> {
+    let ident = out.join("scenario.toml");
+    let text = std::fs::read_to_string(&ident)
+        .with_context(|| format!("{}: cannot read (not a sweep folder, or a sweep not started)", ident.display()))?;
+    let scenario = parse_scenario(&text, &ident.display().to_string())?;
+    let cells = expand_cells(&scenario)?;
+    let axes: Vec<String> = cells.first().map(|c| c.axes.iter().map(|(k, _)| k.clone()).collect()).unwrap_or_default();
+    let columns = cell_columns(&axes);
+    let mut eval = crate::util::csv_rows::Rows { prefix: columns.clone(), rows: Vec::new() };
+    let mut unfinished = Vec::new();
+    for c in &cells {
+        if !cell_done(out, c.index) {
+            unfinished.push((axis_label(&c.axes), c.replicate));
+            continue;
+        }
+        let prefix = cell_values(c);
+        let path = cell_dir(out, c.index).join("eval.csv");
+        for (lead, row) in read_rows::<EvalRow>(&path, Columns::Headerless(&columns))?.rows {
+            if lead != prefix {
+                bail!(
+                    "{}: rows of another cell ({}; cell {} is {})",
+                    path.display(),
+                    lead.join(","),
+                    c.index,
+                    prefix.join(",")
+                );
+            }
+            eval.rows.push((lead, row));
+        }
+    }
+    Ok(FinishedCells { total: cells.len(), eval, unfinished })
+}
+
 /// Joins the cells of shard outputs into `out` and writes the final tables and plots.
 pub fn merge_sweeps(dirs: &[PathBuf], out: &Path) -> Result<SweepReport> {
     let Some(first) = dirs.first() else { bail!("merge: name at least one sweep folder") };
