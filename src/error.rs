@@ -22,6 +22,8 @@ pub enum Setting {
     /// Resuming an interrupted run: [`crate::dataset::GenerateOptions::resume`] (which excludes
     /// `force`), `train::TrainOptions::resume` (feature `learn`).
     Resume,
+    /// The model a training run starts from (`train::TrainOptions::init`, feature `learn`).
+    Init,
     /// The ranker names of an evaluation or a push benchmark (one bad name or none at all).
     Rankers,
     /// [`crate::sim::PushOptions::min_union`].
@@ -80,6 +82,7 @@ impl Setting {
             Setting::Scenes => "scenes",
             Setting::ValFraction => "val_fraction",
             Setting::Resume => "resume",
+            Setting::Init => "init",
             Setting::Rankers => "rankers",
             Setting::MinUnion => "min_union",
             Setting::QueriesPerScene => "queries_per_scene",

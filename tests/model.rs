@@ -288,6 +288,7 @@ fn training_folder_rules_and_eval_uses_the_model() {
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
+        init: None,
         progress: false,
         stop_after_epochs: None,
     };
@@ -350,6 +351,7 @@ fn resume_from_an_interrupted_run_matches_the_uninterrupted_one() {
         out: out.to_path_buf(),
         cfg: cfg.clone(),
         resume,
+        init: None,
         progress: false,
         stop_after_epochs: stop,
     };
@@ -386,6 +388,67 @@ fn resume_from_an_interrupted_run_matches_the_uninterrupted_one() {
         strip(std::fs::read_to_string(full.join("history.csv")).unwrap()),
         strip(std::fs::read_to_string(part.join("history.csv")).unwrap())
     );
+}
+
+#[test]
+fn a_run_with_init_starts_from_that_models_weights_and_checks_its_network() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    dataset(&ds, 2, true);
+    let mut cfg = test_config();
+    cfg.train.epochs = 1;
+    let opts = |out: &Path, cfg: &ModelConfig, init: Option<&Path>, resume| TrainOptions {
+        dataset: ds.clone(),
+        observation: None,
+        out: out.to_path_buf(),
+        cfg: cfg.clone(),
+        resume,
+        init: init.map(Path::to_path_buf),
+        progress: false,
+        stop_after_epochs: None,
+    };
+    let base = t.path().join("base");
+    train(&opts(&base, &cfg, None, false)).unwrap();
+    // At learning rate 0 AdamW leaves every weight as it was (decay is lr-scaled too): a run
+    // started from `base` ends with base's weights bit for bit; a fresh one with its own seed's.
+    let mut frozen = cfg.clone();
+    frozen.train.lr = 0.0;
+    frozen.train.seed = 9;
+    let (tuned, fresh) = (t.path().join("tuned"), t.path().join("fresh"));
+    train(&opts(&tuned, &frozen, Some(&base), false)).unwrap();
+    train(&opts(&fresh, &frozen, None, false)).unwrap();
+    let weights = |d: &Path| std::fs::read(d.join(WEIGHTS_FILE)).unwrap();
+    assert_eq!(weights(&tuned), weights(&base), "a run with --init and lr 0 changed the weights");
+    assert_ne!(weights(&fresh), weights(&base));
+    let st = std::fs::read_to_string(tuned.join("state.json")).unwrap();
+    assert!(st.contains(&format!("\"init\": {}", serde_json::to_string(&base.display().to_string()).unwrap())), "{st}");
+    assert!(!std::fs::read_to_string(fresh.join("state.json")).unwrap().contains("init"));
+    // Resuming needs the same --init.
+    let e = train(&opts(&tuned, &frozen, None, true)).unwrap_err();
+    assert_eq!(e.downcast_ref::<sgdor::error::SettingError>().map(|s| s.setting), Some(sgdor::error::Setting::Init));
+    assert!(e.to_string().contains("started from"), "{e}");
+    train(&opts(&tuned, &frozen, Some(&base), true)).unwrap();
+    // Another network (variant B0 has no self-attention), or no model folder, is refused before
+    // anything is written.
+    let b0 = cfg.clone().with_variant("B0").unwrap();
+    let other = t.path().join("other");
+    let e = train(&opts(&other, &b0, Some(&base), false)).unwrap_err().to_string();
+    assert!(e.contains("builds another network") && e.contains("variant M0") && e.contains("variant B0"), "{e}");
+    let e = train(&opts(&other, &cfg, Some(&t.path().join("none")), false)).unwrap_err().to_string();
+    assert!(e.contains("no such model folder"), "{e}");
+    assert!(!other.join("state.json").exists());
+    // The binary names the flag.
+    let r = sgdor_cli(&[
+        "train",
+        ds.to_str().unwrap(),
+        "--variant",
+        "B0",
+        "--init",
+        base.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    one_line_error(&r, "--init");
 }
 
 fn sgdor_cli(args: &[&str]) -> std::process::Output {

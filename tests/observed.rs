@@ -361,6 +361,7 @@ fn training_on_an_observation_runs_and_its_loss_falls() {
         out: out.clone(),
         cfg: cfg.clone(),
         resume,
+        init: None,
         progress: false,
         stop_after_epochs: Some(1),
     };

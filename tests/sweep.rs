@@ -356,6 +356,36 @@ fn training_sweep_evaluates_its_models_and_reports_table_ii() {
     assert_eq!(before, std::fs::read(out.join("eval.csv")).unwrap());
 }
 
+#[cfg(feature = "learn")]
+#[test]
+fn a_training_sweep_checks_its_init_model_before_any_cell_runs() {
+    let t = tempfile::tempdir().unwrap();
+    let s = t.path().join("ti.toml");
+    let out = t.path().join("out");
+    let text = |init: &str| {
+        format!(
+            "name = \"ti\"\nseed = 1\nscenes = 2\nrankers = [\"silhouette\"]\n[push]\nenabled = false\n[train]\nenabled = true\nepochs = 1\ninit = \"{init}\"\n"
+        )
+    };
+    std::fs::write(&s, text(&t.path().join("none").display().to_string())).unwrap();
+    let o = sgdor(&["sweep", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("field `train.init`") && e.contains("no such model folder"), "{e}");
+    assert!(!out.exists(), "a refused sweep wrote {}", out.display());
+    // A model of another network (B0) is refused the same way, naming both variants.
+    let b0 = t.path().join("b0");
+    sgdor::model::Model::new(&sgdor::model::ModelConfig::cpu().with_variant("B0").unwrap(), 0)
+        .unwrap()
+        .save(&b0)
+        .unwrap();
+    std::fs::write(&s, text(&b0.display().to_string())).unwrap();
+    let o = sgdor(&["sweep", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("field `train.init`") && e.contains("variant B0") && e.contains("variant M0"), "{e}");
+    assert!(!out.exists());
+}
+
 /// Every file under `dir` (relative path, bytes), the lock file aside.
 fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut v: Vec<(PathBuf, Vec<u8>)> = walk(dir)

@@ -127,6 +127,7 @@ fn flag(setting: Setting) -> Option<String> {
         Setting::Scenes => "--scenes",
         Setting::ValFraction => "--val-fraction",
         Setting::Resume => "--resume",
+        Setting::Init => "--init",
         Setting::Rankers => "--ranker",
         Setting::MinUnion => "--min-union",
         Setting::QueriesPerScene => "--queries",

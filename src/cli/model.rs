@@ -42,6 +42,12 @@ pub struct TrainArgs {
     /// Continue the run in OUT.
     #[arg(long)]
     resume: bool,
+    /// Start from this model folder's weights instead of a fresh initialisation (fine-tuning,
+    /// e.g. an occlusion-trained checkpoint with `--rank-target push`); it must have the same
+    /// preset and variant. Optimiser and schedule start afresh, and every head trains from the
+    /// first epoch (no curriculum).
+    #[arg(long, value_name = "MODEL")]
+    init: Option<PathBuf>,
     /// Train on this observation of every scene (`sgdor observe DIR --name NAME`) instead of the
     /// complete clouds (`complete`, the default); targets stay those of the complete geometry.
     #[arg(long, value_name = "NAME")]
@@ -62,12 +68,16 @@ impl TrainArgs {
             cfg.train.jitter = j;
         }
         cfg.loss.rank_target = self.rank_target;
+        if self.init.is_some() {
+            cfg = cfg.fine_tune();
+        }
         let r = sgdor::train::train(&sgdor::train::TrainOptions {
             dataset: self.dir,
             observation: sgdor::dataset::observation_choice(self.observation),
             out: self.out.clone(),
             cfg,
             resume: self.resume,
+            init: self.init,
             progress: true,
             stop_after_epochs: None,
         })?;

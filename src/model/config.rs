@@ -289,6 +289,14 @@ fn paper_encoder() -> EncoderConfig {
 }
 
 impl ModelConfig {
+    /// The configuration of a fine-tune from a trained model (`train --init`): the curriculum's
+    /// stages are for a fresh network, so every head trains from the first epoch.
+    pub fn fine_tune(mut self) -> Self {
+        self.train.geom_from = 0;
+        self.train.full_from = 0;
+        self
+    }
+
     /// The paper's configuration (§V-A). Where the paper is silent (encoder widths, head
     /// widths, λ's, β, γ), values are ours and listed in docs/design.md#where-the-paper-is-silent.
     pub fn paper() -> Self {

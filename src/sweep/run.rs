@@ -164,8 +164,13 @@ fn train_cell_model(
         out: out.to_path_buf(),
         cfg,
         resume,
+        init: s.train.init.as_ref().map(PathBuf::from),
         progress: false,
         stop_after_epochs: None,
+    })
+    .map_err(|e| match e.downcast::<SettingError>() {
+        Ok(se) => super::scenario::keyed(se),
+        Err(e) => e,
     })?;
     Ok(Box::new(crate::rank::model_ranker::ModelRanker::load("model:cell", out)?))
 }
@@ -209,6 +214,25 @@ fn preflight(s: &Scenario) -> Result<()> {
     for r in &s.rankers {
         crate::rank::parse_ranker(r)?;
     }
+    Ok(())
+}
+
+/// Checks a cell's `train.init` model folder before any cell runs (its network must be the one
+/// the cell trains).
+#[cfg(feature = "learn")]
+fn preflight_init(s: &Scenario) -> Result<()> {
+    if let (true, Some(init)) = (s.train.enabled, &s.train.init) {
+        let cfg = s.train.model_config()?;
+        crate::train::check_init(Path::new(init), &cfg).map_err(|e| match e.downcast::<SettingError>() {
+            Ok(se) => super::scenario::keyed(se),
+            Err(e) => e,
+        })?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "learn"))]
+fn preflight_init(_s: &Scenario) -> Result<()> {
     Ok(())
 }
 
@@ -348,6 +372,9 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepReport> {
     crate::limits::check_budget(&format!("this sweep ({count} cells)"), work, opts.allow_large)
         .map_err(|e| anyhow::anyhow!("{}: {e}", opts.scenario.display()))?;
     preflight(&scenario)?;
+    for c in &cells {
+        preflight_init(&c.scenario)?;
+    }
     let out = opts.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&scenario.name));
     let lock = lock_sweep_folder(&out)?;
     remove_stale_temps(&out.join("cells"))?;

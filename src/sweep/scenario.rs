@@ -204,6 +204,12 @@ pub struct TrainSettings {
     /// gains; the cell's dataset needs `labels_push.json`, see `sgdor label --variant push`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rank_target: Option<String>,
+    /// Model folder every cell's training starts from (fine-tuning; absent: a fresh
+    /// initialisation), relative to where `sgdor sweep` runs. Its network must be the one
+    /// `preset` and `variant` build; every head trains from the first epoch
+    /// ([`crate::model::ModelConfig::fine_tune`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 impl Default for TrainSettings {
@@ -215,6 +221,7 @@ impl Default for TrainSettings {
             epochs: None,
             jitter: None,
             rank_target: None,
+            init: None,
         }
     }
 }
@@ -303,7 +310,8 @@ fn problem(e: &anyhow::Error) -> String {
 
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
-pub const OPTIONAL_SETTINGS: [&str; 4] = ["train.epochs", "train.jitter", "robot", "observation"];
+pub const OPTIONAL_SETTINGS: [&str; 6] =
+    ["train.epochs", "train.jitter", "train.rank_target", "train.init", "robot", "observation"];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -403,6 +411,7 @@ fn key(setting: Setting) -> Option<&'static str> {
         Setting::Backend => "push.backend",
         Setting::LeafModel => "push.leaf_model",
         Setting::Observation => "observation",
+        Setting::Init => "train.init",
         Setting::Resume
         | Setting::ApproachSpeed
         | Setting::Standoff
@@ -420,7 +429,7 @@ fn key(setting: Setting) -> Option<&'static str> {
 }
 
 /// A library's refusal of a setting, named by its scenario key.
-fn keyed(e: SettingError) -> anyhow::Error {
+pub(crate) fn keyed(e: SettingError) -> anyhow::Error {
     match key(e.setting) {
         Some(k) => anyhow::anyhow!(e.named(&format!("field `{k}`"))),
         None => e.into(),
@@ -474,6 +483,9 @@ impl TrainSettings {
         }
         if let Some(t) = &self.rank_target {
             cfg.loss.rank_target = t.parse().map_err(|e| anyhow::anyhow!("field `train.rank_target`: {e}"))?;
+        }
+        if self.init.is_some() {
+            cfg = cfg.fine_tune();
         }
         cfg.validate()?;
         Ok(cfg)

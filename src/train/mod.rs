@@ -50,6 +50,9 @@ pub struct TrainState {
     /// The observation it trains on (absent: complete clouds).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observation: Option<String>,
+    /// The model folder whose weights the run started from (absent: a fresh initialisation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 /// Settings of a run.
@@ -66,6 +69,11 @@ pub struct TrainOptions {
     pub cfg: ModelConfig,
     /// Continue the run in `out`.
     pub resume: bool,
+    /// Start from this model folder's weights instead of a fresh initialisation (fine-tuning,
+    /// e.g. an occlusion-trained checkpoint on push labels). Its network must be the one `cfg`
+    /// builds (same preset and variant); the optimiser, the schedule and the curriculum start
+    /// afresh. A resumed run must name the same folder.
+    pub init: Option<PathBuf>,
     /// Show a progress bar.
     pub progress: bool,
     /// Stop after this many epochs in total (the schedule still spans `cfg.train.epochs`), as an
@@ -244,6 +252,42 @@ pub struct TrainReport {
     pub last_val: Option<ValMetrics>,
 }
 
+/// Checks that the model folder `dir` can start a run of `cfg` ([`TrainOptions::init`]): its
+/// `config.json` builds the same network (loss and training settings may differ).
+pub fn check_init(dir: &std::path::Path, cfg: &ModelConfig) -> Result<()> {
+    if !dir.is_dir() {
+        return Err(SettingError::new(Setting::Init, format!("{}: no such model folder", dir.display())).into());
+    }
+    let stored = read_config(dir)?;
+    let same_network = ModelConfig { loss: cfg.loss.clone(), train: cfg.train.clone(), ..stored.clone() } == *cfg;
+    if !same_network {
+        return Err(SettingError::new(
+            Setting::Init,
+            format!(
+                "{}: builds another network (preset {}, variant {}) than this run (preset {}, variant {}); fine-tune with the same preset and variant",
+                dir.display(),
+                stored.preset,
+                stored.variant,
+                cfg.preset,
+                cfg.variant
+            ),
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// The weights of the model folder `dir` a run of `cfg` starts from, with the file they came
+/// from ([`check_init`] first).
+fn init_weights(
+    dir: &std::path::Path,
+    cfg: &ModelConfig,
+) -> Result<(std::collections::BTreeMap<String, tch::Tensor>, PathBuf)> {
+    check_init(dir, cfg)?;
+    let path = dir.join(WEIGHTS_FILE);
+    Ok((read_tensors(&path)?, path))
+}
+
 /// Trains (or resumes) a model; writes the model folder after every epoch.
 pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
     let t0 = Instant::now();
@@ -290,6 +334,21 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
             )
             .into());
         }
+        let given = opts.init.as_ref().map(|p| p.display().to_string());
+        if st.init != given {
+            let name =
+                |o: &Option<String>| o.as_ref().map_or("a fresh initialisation".to_string(), |n| format!("`{n}`"));
+            return Err(SettingError::new(
+                Setting::Init,
+                format!(
+                    "{}: the run started from {}, not {}; resume with the same init",
+                    out.display(),
+                    name(&st.init),
+                    name(&given)
+                ),
+            )
+            .into());
+        }
         state = Some(st);
     } else if state_path.exists() {
         return Err(SettingError::new(
@@ -298,6 +357,11 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
         )
         .into());
     }
+    // Read before the dataset loads, so a wrong folder fails at once.
+    let start_from = match (&opts.init, &state) {
+        (Some(dir), None) => Some(init_weights(dir, &cfg)?),
+        _ => None,
+    };
     let (_manifest, train_set, val_all) =
         data::load_training_dataset(&opts.dataset, opts.observation.as_deref(), cfg.loss.rank_target)?;
     let val_set: Vec<Arc<SceneSource>> =
@@ -308,6 +372,9 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
         None => [1.0; 4],
     };
     let model = Model::new(&cfg, cfg.train.seed)?;
+    if let Some((tensors, path)) = &start_from {
+        copy_into(&model.vs, tensors, path)?;
+    }
     let mut opt = optim::AdamW::new(&model.vs, cfg.train.betas, cfg.train.adam_eps, cfg.train.weight_decay);
     let mut history: Vec<HistoryRow> = Vec::new();
     let start_epoch = match &state {
@@ -374,6 +441,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport> {
             dataset: opts.dataset.display().to_string(),
             class_weights,
             observation: opts.observation.clone(),
+            init: opts.init.as_ref().map(|p| p.display().to_string()),
         };
         write_atomic(&state_path, format!("{}\n", serde_json::to_string_pretty(&st)?).as_bytes())?;
         if opts.progress {
