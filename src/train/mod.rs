@@ -71,8 +71,9 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Start from this model folder's weights instead of a fresh initialisation (fine-tuning,
     /// e.g. an occlusion-trained checkpoint on push labels). Its network must be the one `cfg`
-    /// builds (same preset and variant); the optimiser, the schedule and the curriculum start
-    /// afresh. A resumed run must name the same folder.
+    /// builds (same preset and variant); the optimiser and the schedule start afresh, and the
+    /// curriculum is `cfg`'s (the binary and sweeps pass [`ModelConfig::fine_tune`]'s, none). A
+    /// resumed run must name the same folder.
     pub init: Option<PathBuf>,
     /// Show a progress bar.
     pub progress: bool,
