@@ -168,10 +168,7 @@ fn train_cell_model(
         progress: false,
         stop_after_epochs: None,
     })
-    .map_err(|e| match e.downcast::<SettingError>() {
-        Ok(se) => super::scenario::keyed(se),
-        Err(e) => e,
-    })?;
+    .map_err(super::scenario::keyed_any)?;
     Ok(Box::new(crate::rank::model_ranker::ModelRanker::load("model:cell", out)?))
 }
 
@@ -223,10 +220,7 @@ fn preflight(s: &Scenario) -> Result<()> {
 fn preflight_init(s: &Scenario) -> Result<()> {
     if let (true, Some(init)) = (s.train.enabled, &s.train.init) {
         let cfg = s.train.model_config()?;
-        crate::train::check_init(Path::new(init), &cfg).map_err(|e| match e.downcast::<SettingError>() {
-            Ok(se) => super::scenario::keyed(se),
-            Err(e) => e,
-        })?;
+        crate::train::check_init(Path::new(init), &cfg).map_err(super::scenario::keyed_any)?;
     }
     Ok(())
 }
@@ -475,20 +469,7 @@ pub fn finished_cells(out: &Path) -> Result<FinishedCells> {
             unfinished.push((axis_label(&c.axes), c.replicate));
             continue;
         }
-        let prefix = cell_values(c);
-        let path = cell_dir(out, c.index).join("eval.csv");
-        for (lead, row) in read_rows::<EvalRow>(&path, Columns::Headerless(&columns))?.rows {
-            if lead != prefix {
-                bail!(
-                    "{}: rows of another cell ({}; cell {} is {})",
-                    path.display(),
-                    lead.join(","),
-                    c.index,
-                    prefix.join(",")
-                );
-            }
-            eval.rows.push((lead, row));
-        }
+        eval.rows.extend(read_cell_eval(&cell_dir(out, c.index), c, &columns)?);
     }
     Ok(FinishedCells { total: cells.len(), eval, unfinished })
 }
@@ -664,19 +645,7 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
         let values: Vec<String> = c.axes.iter().map(|(_, v)| value_text(v)).collect();
         let prefix = cell_values(c);
         g.cells.push((prefix.clone(), CellRow { seed: c.seed, scenes: c.scenario.scenes }));
-        let eval_path = dir.join("eval.csv");
-        for (lead, row) in read_rows::<EvalRow>(&eval_path, Columns::Headerless(&columns))?.rows {
-            if lead != prefix {
-                bail!(
-                    "{}: rows of another cell ({}; cell {} is {})",
-                    eval_path.display(),
-                    lead.join(","),
-                    c.index,
-                    prefix.join(",")
-                );
-            }
-            g.eval.push((lead, row));
-        }
+        g.eval.extend(read_cell_eval(dir, c, &columns)?);
         let ranked_path = dir.join("eval_queries.csv");
         for (_, q) in read_rows::<EvalQueryRow>(&ranked_path, Columns::Headerless(&[]))?.rows {
             if q.cell != c.index {
@@ -723,6 +692,24 @@ fn gather(s: &Scenario, cells: &[Cell], dirs: &[PathBuf]) -> Result<Gathered> {
         }
     }
     Ok(g)
+}
+
+/// Reads the headerless `eval.csv` of cell `c` from its folder `dir`: each row after the cell
+/// columns `columns`, which must hold `c`'s own values.
+fn read_cell_eval(dir: &Path, c: &Cell, columns: &[String]) -> Result<Vec<(Vec<String>, EvalRow)>> {
+    let path = dir.join("eval.csv");
+    let prefix = cell_values(c);
+    let rows = read_rows::<EvalRow>(&path, Columns::Headerless(columns))?.rows;
+    if let Some((lead, _)) = rows.iter().find(|(lead, _)| *lead != prefix) {
+        bail!(
+            "{}: rows of another cell ({}; cell {} is {})",
+            path.display(),
+            lead.join(","),
+            c.index,
+            prefix.join(",")
+        );
+    }
+    Ok(rows)
 }
 
 /// Writes `rows` after their cell columns, with a header.

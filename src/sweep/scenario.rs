@@ -429,10 +429,18 @@ fn key(setting: Setting) -> Option<&'static str> {
 }
 
 /// A library's refusal of a setting, named by its scenario key.
-pub(crate) fn keyed(e: SettingError) -> anyhow::Error {
+fn keyed(e: SettingError) -> anyhow::Error {
     match key(e.setting) {
         Some(k) => anyhow::anyhow!(e.named(&format!("field `{k}`"))),
         None => e.into(),
+    }
+}
+
+/// [`keyed`] for any error: a refused setting is named by its scenario key, others pass as they are.
+pub(crate) fn keyed_any(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast::<SettingError>() {
+        Ok(se) => keyed(se),
+        Err(e) => e,
     }
 }
 
