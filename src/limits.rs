@@ -25,6 +25,26 @@ pub const MAX_INSTANCES: usize = 10_000;
 /// ([`scene_work`]; one push trial counts as one).
 pub const WORK_BUDGET: f64 = 20_000.0;
 
+/// Largest training jitter σ a run may ask for, metres (`--jitter`, `train.jitter`): 5 cm
+/// moves a point further than most leaves are wide.
+pub const MAX_JITTER: f64 = 0.05;
+/// Largest initial learning rate a run may ask for (`--lr`, `train.lr`).
+pub const MAX_LR: f64 = 1.0;
+
+/// Checks a training jitter σ: [0, [`MAX_JITTER`]] m.
+pub fn check_jitter(j: f64) -> Result<(), String> {
+    if j.is_finite() && (0.0..=MAX_JITTER).contains(&j) {
+        Ok(())
+    } else {
+        Err(format!("{j} must lie in [0, {MAX_JITTER}] m"))
+    }
+}
+
+/// Checks an initial learning rate: (0, [`MAX_LR`]].
+pub fn check_lr(lr: f64) -> Result<(), String> {
+    if lr.is_finite() && lr > 0.0 && lr <= MAX_LR { Ok(()) } else { Err(format!("{lr} must lie in (0, {MAX_LR}]")) }
+}
+
 /// Queries per scene assumed for a push benchmark that pushes every eligible query.
 const ALL_QUERIES_PER_SCENE: f64 = 50.0;
 

@@ -531,6 +531,15 @@ fn bad_checkpoints_and_unlabelled_datasets_give_one_line_errors() {
         sgdor_cli(&["train", ds.to_str().unwrap(), "--variant", "A9", "--out", t.path().join("y").to_str().unwrap()]);
     one_line_error(&r, "invalid value 'A9' for '--variant");
     one_line_error(&r, "M0, B0");
+    // Out-of-range rates and jitter: refused before anything is written.
+    for (flag, v) in
+        [("--lr", "0"), ("--lr", "-1e-3"), ("--lr", "NaN"), ("--lr", "3"), ("--jitter", "-0.001"), ("--jitter", "1")]
+    {
+        let out = t.path().join("z");
+        let r = sgdor_cli(&["train", ds.to_str().unwrap(), &format!("{flag}={v}"), "--out", out.to_str().unwrap()]);
+        one_line_error(&r, &format!("{flag}: {}", v.parse::<f64>().unwrap()));
+        assert!(!out.exists(), "{flag} {v}: nothing written");
+    }
 }
 
 #[test]

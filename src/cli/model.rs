@@ -32,9 +32,14 @@ pub struct TrainArgs {
     /// Seed (default 0).
     #[arg(long)]
     seed: Option<u64>,
-    /// Training jitter σ in metres (default: the preset's 0.002; Table III uses 0.004).
+    /// Training jitter σ in metres, in [0, 0.05] (default: the preset's 0.002; Table III uses
+    /// 0.004).
     #[arg(long)]
     jitter: Option<f64>,
+    /// Initial learning rate of the cosine schedule, in (0, 1] (default: the preset's 1e-3; a
+    /// fine-tune with `--init` may want less).
+    #[arg(long)]
+    lr: Option<f64>,
     /// What the rank head learns to put first: mass (the occlusion labels, the paper's) or push
     /// (the gains of `sgdor label DIR --variant push`); the union head keeps the occlusion labels.
     #[arg(long, default_value = "mass", value_parser = super::one_of::<RankTarget>(RankTarget::ALL.map(|t| t.name())))]
@@ -65,7 +70,12 @@ impl TrainArgs {
             cfg.train.seed = s;
         }
         if let Some(j) = self.jitter {
+            sgdor::limits::check_jitter(j).map_err(|e| anyhow::anyhow!("--jitter: {e}"))?;
             cfg.train.jitter = j;
+        }
+        if let Some(lr) = self.lr {
+            sgdor::limits::check_lr(lr).map_err(|e| anyhow::anyhow!("--lr: {e}"))?;
+            cfg.train.lr = lr;
         }
         cfg.loss.rank_target = self.rank_target;
         if self.init.is_some() {

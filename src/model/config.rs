@@ -526,6 +526,13 @@ impl ModelConfig {
         if [t.lr, t.weight_decay, t.adam_eps, t.jitter, t.grad_clip, o.temperature].iter().any(|v| !v.is_finite()) {
             bail!("field `train`/`occlusion.temperature`: rates, jitter and temperature must be finite");
         }
+        for (name, v) in
+            [("lr", t.lr), ("weight_decay", t.weight_decay), ("jitter", t.jitter), ("grad_clip", t.grad_clip)]
+        {
+            if v < 0.0 {
+                bail!("field `train.{name}`: {v} must not be negative");
+            }
+        }
         Ok(())
     }
 }

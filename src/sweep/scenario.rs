@@ -200,6 +200,10 @@ pub struct TrainSettings {
     /// Training jitter σ, metres (absent: the preset's, 2 mm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jitter: Option<f64>,
+    /// Initial learning rate of the cosine schedule (absent: the preset's, 1e-3), e.g. a lower
+    /// rate for a fine-tune with `init`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr: Option<f64>,
     /// What the rank head learns: `mass` (absent, the paper's) or `push` (the push labels'
     /// gains; the cell's dataset needs `labels_push.json`, see `sgdor label --variant push`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -220,6 +224,7 @@ impl Default for TrainSettings {
             variant: "M0".into(),
             epochs: None,
             jitter: None,
+            lr: None,
             rank_target: None,
             init: None,
         }
@@ -310,8 +315,8 @@ fn problem(e: &anyhow::Error) -> String {
 
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
-pub const OPTIONAL_SETTINGS: [&str; 6] =
-    ["train.epochs", "train.jitter", "train.rank_target", "train.init", "robot", "observation"];
+pub const OPTIONAL_SETTINGS: [&str; 7] =
+    ["train.epochs", "train.jitter", "train.lr", "train.rank_target", "train.init", "robot", "observation"];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -489,6 +494,9 @@ impl TrainSettings {
         if let Some(jitter) = self.jitter {
             cfg.train.jitter = jitter;
         }
+        if let Some(lr) = self.lr {
+            cfg.train.lr = lr;
+        }
         if let Some(t) = &self.rank_target {
             cfg.loss.rank_target = t.parse().map_err(|e| anyhow::anyhow!("field `train.rank_target`: {e}"))?;
         }
@@ -579,10 +587,13 @@ impl Scenario {
         if self.train.epochs == Some(0) {
             bail!("field `train.epochs`: must be at least 1 (leave it out for the preset's)");
         }
-        if let Some(j) = self.train.jitter
-            && !(j.is_finite() && (0.0..=0.05).contains(&j))
-        {
-            bail!("field `train.jitter`: {j} must lie in [0, 0.05] m (leave it out for the preset's)");
+        if let Some(j) = self.train.jitter {
+            crate::limits::check_jitter(j)
+                .map_err(|e| anyhow::anyhow!("field `train.jitter`: {e} (leave it out for the preset's)"))?;
+        }
+        if let Some(lr) = self.train.lr {
+            crate::limits::check_lr(lr)
+                .map_err(|e| anyhow::anyhow!("field `train.lr`: {e} (leave it out for the preset's)"))?;
         }
         if self.train.enabled {
             self.train.model_config()?;
@@ -607,18 +618,29 @@ mod tests {
     const BASE: &str = "name = \"t\"\nseed = 1\nrankers = [\"random\"]\n";
 
     #[test]
-    fn train_epochs_and_jitter_default_to_the_presets() {
+    fn train_epochs_jitter_and_lr_default_to_the_presets() {
         let s = parse_scenario(BASE, "t.toml").unwrap();
-        assert_eq!((s.train.epochs, s.train.jitter), (None, None));
+        assert_eq!((s.train.epochs, s.train.jitter, s.train.lr), (None, None, None));
         let ident = toml::to_string(&s).unwrap();
         let train = ident.split("[train]").nth(1).unwrap().split("\n[").next().unwrap();
         assert_eq!(train.trim(), "enabled = false\npreset = \"cpu\"\nvariant = \"M0\"", "{ident}");
-        let s = parse_scenario(&format!("{BASE}[train]\nepochs = 3\njitter = 0.004\n"), "t.toml").unwrap();
-        assert_eq!((s.train.epochs, s.train.jitter), (Some(3), Some(0.004)));
-        assert_eq!(parse_scenario(&toml::to_string(&s).unwrap(), "again.toml").unwrap(), s, "identity text re-parses");
-        for (extra, needle) in
-            [("epochs = 0\n", "train.epochs"), ("jitter = -1.0\n", "train.jitter"), ("jitter = 0.2\n", "train.jitter")]
+        let s = parse_scenario(&format!("{BASE}[train]\nepochs = 3\njitter = 0.004\nlr = 2e-4\n"), "t.toml").unwrap();
+        assert_eq!((s.train.epochs, s.train.jitter, s.train.lr), (Some(3), Some(0.004), Some(2e-4)));
+        #[cfg(feature = "learn")]
         {
+            let t = s.train.model_config().unwrap().train;
+            assert_eq!((t.epochs, t.jitter, t.lr), (3, 0.004, 2e-4), "the model trains with them");
+        }
+        assert_eq!(parse_scenario(&toml::to_string(&s).unwrap(), "again.toml").unwrap(), s, "identity text re-parses");
+        for (extra, needle) in [
+            ("epochs = 0\n", "train.epochs"),
+            ("jitter = -1.0\n", "train.jitter"),
+            ("jitter = 0.2\n", "train.jitter"),
+            ("lr = 0.0\n", "train.lr"),
+            ("lr = -1e-3\n", "train.lr"),
+            ("lr = nan\n", "train.lr"),
+            ("lr = 2.0\n", "train.lr"),
+        ] {
             let e = parse_scenario(&format!("{BASE}[train]\n{extra}"), "t.toml").unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("t.toml"), "{extra}: {e}");
         }
@@ -631,6 +653,11 @@ mod tests {
         assert_eq!(cells.iter().map(|c| c.scenario.train.epochs).collect::<Vec<_>>(), vec![Some(2), Some(5)]);
         let s = parse_scenario(&format!("{BASE}[sweep]\n\"train.epochs\" = [0]\n"), "t.toml").unwrap();
         assert!(crate::sweep::expand_cells(&s).unwrap_err().to_string().contains("train.epochs"));
+        let s = parse_scenario(&format!("{BASE}[sweep]\n\"train.lr\" = [1e-3, 1e-4]\n"), "t.toml").unwrap();
+        let cells = crate::sweep::expand_cells(&s).unwrap();
+        assert_eq!(cells.iter().map(|c| c.scenario.train.lr).collect::<Vec<_>>(), vec![Some(1e-3), Some(1e-4)]);
+        let s = parse_scenario(&format!("{BASE}[sweep]\n\"train.lr\" = [1e-3, -1.0]\n"), "t.toml").unwrap();
+        assert!(crate::sweep::expand_cells(&s).unwrap_err().to_string().contains("train.lr"));
     }
 
     #[test]
