@@ -337,3 +337,48 @@ fn the_closed_loop_oracle_picks_differently_at_step_two_than_the_settled_ranking
     assert!(compared > 0, "no episode with a second push");
     assert!(differ > 0, "the oracle never changed its mind after a push ({compared} episodes compared)");
 }
+
+#[test]
+fn on_an_observation_a_fruit_it_does_not_show_is_no_episode() {
+    // Two stored observations of the same scene: the complete cloud, and the complete cloud
+    // without the fruit with the most eligible queries. Their cameras are left empty, so the
+    // robot sees nothing once the episode starts: only the choice of queries can differ.
+    let t = tempfile::tempdir().unwrap();
+    // One row of two stems keeps the queries (and greedy-sim's pushes) few.
+    let mut g = sgdor::dataset::GenerateOptions::new(t.path().join("ds"), 1, 7);
+    g.config.plant.row.rows = sgdor::plant::config::CountSpan(1, 1);
+    g.config.plant.row.stems_per_row = sgdor::plant::config::CountSpan(2, 2);
+    sgdor::dataset::generate_dataset(&g).unwrap();
+    let ds = g.out;
+    let sd = ds.join("scenes").join(sgdor::dataset::scene_dir_name(0));
+    let loaded = sgdor::dataset::load_scene(&sd).unwrap();
+    let labels =
+        sgdor::dataset::scene_file::read_labels(&sd, &loaded.file, sgdor::occlusion::LabelVariant::Zbuf).unwrap();
+    let eligible = sgdor::episode::eligible_queries(&labels, 0.3, None);
+    let hidden = labels
+        .fruits
+        .iter()
+        .map(|f| f.fruit)
+        .max_by_key(|&f| (eligible.iter().filter(|q| q.fruit == f).count(), std::cmp::Reverse(f)))
+        .unwrap();
+    assert!(eligible.iter().any(|q| q.fruit == hidden), "the scene has no eligible query to drop");
+    common::write_observation(&sd, "all", &loaded.cloud, &|i| i);
+    common::write_observation(&sd, "no-fruit", &common::without(&loaded.cloud, hidden), &|i| i);
+    let run = |name: &str| {
+        let mut o = sgdor::episode::EpisodeOptions::new(ds.clone(), vec!["nearest".into()]);
+        o.observation = Some(name.into());
+        o.max_pushes = 1;
+        let out = sgdor::episode::run_episodes(&o).unwrap();
+        let mut qs: Vec<(u32, usize)> =
+            out.episodes.iter().filter(|e| e.ranker == "nearest").map(|e| (e.fruit, e.direction)).collect();
+        qs.sort_unstable();
+        (qs, out.revealed_at_start)
+    };
+    let (all, revealed_all) = run("all");
+    let (shown, revealed_shown) = run("no-fruit");
+    assert!(all.iter().any(|q| q.0 == hidden), "the fruit's queries run when it is seen: {all:?}");
+    assert!(!shown.iter().any(|q| q.0 == hidden), "a fruit the observation does not show was queried: {shown:?}");
+    let rest: Vec<_> = all.iter().copied().filter(|q| q.0 != hidden).collect();
+    assert_eq!(shown, rest, "every other query stays");
+    assert!(revealed_shown <= revealed_all);
+}

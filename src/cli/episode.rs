@@ -26,7 +26,8 @@ pub struct EpisodeArgs {
     #[arg(long)]
     out: PathBuf,
     /// Observation whose views and settings are re-rendered on the current state at each step
-    /// (default: the complete cloud of the current state; `complete` says so too).
+    /// (default: the complete cloud of the current state; `complete` says so too). Fruits its
+    /// stored cloud does not show are no queries.
     #[arg(long, value_name = "NAME")]
     observation: Option<String>,
     /// Pushes per episode at most.

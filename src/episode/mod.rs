@@ -230,7 +230,16 @@ pub fn run_episodes(opts: &EpisodeOptions) -> Result<EpisodeOutput> {
                 robot: &robot,
                 observer: &observer,
             };
-            let queries = eligible_queries(&labels, opts.min_union, opts.queries_per_scene);
+            // On an observation a fruit it does not show is no query (as in `sgdor eval` and
+            // `sgdor push --observation`): a robot cannot aim at a fruit it has not seen.
+            let queries = match &opts.observation {
+                Some(name) => {
+                    let seen = crate::dataset::ObservedScene::load(&dir, &loaded.cloud, Some(name))?;
+                    let shown = crate::rank::eval::seen_queries(&labels, &seen).0;
+                    eligible_queries(&shown, opts.min_union, opts.queries_per_scene)
+                }
+                None => eligible_queries(&labels, opts.min_union, opts.queries_per_scene),
+            };
             let jobs: Vec<(usize, usize)> =
                 (0..queries.len()).flat_map(|qi| (0..=rankers.len()).map(move |ri| (qi, ri))).collect();
             let eps = jobs
