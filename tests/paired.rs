@@ -453,4 +453,25 @@ fn separated_pairs_list_only_separated_rows() {
     assert!(lines[0].ends_with("wins/ties/losses 0/0/120 over 120 queries in 12 scenes): good ahead"), "{}", lines[0]);
     assert!(lines[1].starts_with("m0: good − noisy = +0.2"), "{}", lines[1]);
     assert!(lines[1].ends_with("): good ahead"), "{}", lines[1]);
+    // For pushes to reveal less is better: the same deltas put the other ranker ahead.
+    let fewer: Vec<_> = rows
+        .iter()
+        .cloned()
+        .map(|mut r| {
+            r.metric = r.metric.replace("m0", "pushes-to-reveal");
+            r
+        })
+        .collect();
+    let lines = separated_pairs(&fewer);
+    assert_eq!(lines.len(), 2, "{lines:#?}");
+    assert!(
+        lines[0].starts_with("pushes-to-reveal: base − good = -0.2000") && lines[0].ends_with("): base ahead"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        lines[1].starts_with("pushes-to-reveal: good − noisy = +0.2") && lines[1].ends_with("): noisy ahead"),
+        "{}",
+        lines[1]
+    );
 }

@@ -526,14 +526,20 @@ where
     Ok(rows.into_iter().flatten().collect())
 }
 
+/// Metrics of which less is better (an episode's pushes to reveal); higher is better for every
+/// other. `wins` counts a − b > 0 whatever the metric's sense.
+pub const LOWER_IS_BETTER: [&str; 1] = ["pushes-to-reveal"];
+
 /// Text lines, one per row that separates its rankers (CI excludes 0 and p < 0.05), in row order;
-/// empty when no pair is separated. Higher values are taken as better.
+/// empty when no pair is separated. The ranker named ahead is the one with the better mean:
+/// higher, or lower for the metrics of [`LOWER_IS_BETTER`].
 pub fn separated_pairs(rows: &[PairRow]) -> Vec<String> {
     rows.iter()
         .filter(|r| r.separates())
         .filter_map(|r| {
             let (mean, ci, p) = (r.mean_delta?, r.ci()?, r.wilcoxon_p?);
-            let ahead = if mean > 0.0 { &r.ranker_a } else { &r.ranker_b };
+            let a_better = if LOWER_IS_BETTER.contains(&r.metric.as_str()) { mean < 0.0 } else { mean > 0.0 };
+            let ahead = if a_better { &r.ranker_a } else { &r.ranker_b };
             Some(format!(
                 "{}: {} − {} = {:+.4} (95 % CI {:+.4} to {:+.4}, Wilcoxon p = {:.2e}; wins/ties/losses {}/{}/{} \
                  over {} queries in {} scenes): {} ahead",

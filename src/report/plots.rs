@@ -36,7 +36,9 @@ const GRID: RGBColor = RGBColor(225, 225, 225);
 pub use crate::metrics::Estimate;
 
 fn palette(i: usize) -> RGBColor {
-    const C: [RGBColor; 8] = [
+    // Ten colours (matplotlib's tab10), so a closed-loop chart of eight rankers and greedy-sim
+    // has no two lines alike.
+    const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
@@ -45,6 +47,8 @@ fn palette(i: usize) -> RGBColor {
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
     ];
     C[i % C.len()]
 }
