@@ -212,11 +212,18 @@ pub fn run_episodes(opts: &EpisodeOptions) -> Result<EpisodeOutput> {
             let ctx = || format!("scene {index}");
             let loaded = load_scene(&dir)?;
             let labels = read_labels(&dir, &loaded.file, opts.variant)?;
-            let observer = match &opts.observation {
-                None => Observer::Complete,
+            // On an observation a fruit it does not show is no query (as in `sgdor eval` and
+            // `sgdor push --observation`): a robot cannot aim at a fruit it has not seen.
+            let (observer, queries) = match &opts.observation {
+                None => (Observer::Complete, eligible_queries(&labels, opts.min_union, opts.queries_per_scene)),
                 Some(name) => {
                     let o = load_observation(&dir, name)?;
-                    Observer::Views { name: name.clone(), views: o.cameras.to_views(), settings: o.settings }
+                    let views = o.cameras.to_views();
+                    let settings = o.settings.clone();
+                    let seen = crate::dataset::ObservedScene::from_observation(name, o);
+                    let shown = crate::rank::eval::seen_queries(&labels, &seen).0;
+                    let queries = eligible_queries(&shown, opts.min_union, opts.queries_per_scene);
+                    (Observer::Views { name: name.clone(), views, settings }, queries)
                 }
             };
             let sim = SimScene::build(&loaded.scene, &robot, &opts.physics).with_context(ctx)?;
@@ -229,16 +236,6 @@ pub fn run_episodes(opts: &EpisodeOptions) -> Result<EpisodeOutput> {
                 renderer: &renderer,
                 robot: &robot,
                 observer: &observer,
-            };
-            // On an observation a fruit it does not show is no query (as in `sgdor eval` and
-            // `sgdor push --observation`): a robot cannot aim at a fruit it has not seen.
-            let queries = match &opts.observation {
-                Some(name) => {
-                    let seen = crate::dataset::ObservedScene::load(&dir, &loaded.cloud, Some(name))?;
-                    let shown = crate::rank::eval::seen_queries(&labels, &seen).0;
-                    eligible_queries(&shown, opts.min_union, opts.queries_per_scene)
-                }
-                None => eligible_queries(&labels, opts.min_union, opts.queries_per_scene),
             };
             let jobs: Vec<(usize, usize)> =
                 (0..queries.len()).flat_map(|qi| (0..=rankers.len()).map(move |ri| (qi, ri))).collect();
