@@ -107,25 +107,69 @@ fn one_full_step_gives_every_parameter_a_gradient() {
     let t = tempfile::tempdir().unwrap();
     dataset(t.path(), 1, true);
     let src = source(t.path(), 0);
-    let cfg = test_config();
-    let model = Model::new(&cfg, 0).unwrap();
-    let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
-    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, true).unwrap();
-    let tg = sgdor::train::targets::build_targets(&b, &out, &cfg, &[1.0; 4]).unwrap();
-    let losses = sgdor::train::targets::compute_losses(&out, &tg, &cfg, Stage::Full);
-    for (name, l) in sgdor::model::losses::LOSS_NAMES.iter().zip(losses.values()) {
-        assert!(l.double_value(&[]) > 0.0, "loss {name} is zero on a generated scene");
-    }
-    losses.total(&cfg.loss, Stage::Full).backward();
-    let mut missing = Vec::new();
-    for (name, v) in model.vs.variables() {
-        let g = v.grad();
-        if !g.defined() || g.abs().sum(tch::Kind::Double).double_value(&[]) == 0.0 {
-            missing.push(name);
+    for far_field in [false, true] {
+        let mut cfg = test_config();
+        cfg.occlusion.far_field = far_field;
+        let model = Model::new(&cfg, 0).unwrap();
+        let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
+        let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, true).unwrap();
+        let tg = sgdor::train::targets::build_targets(&b, &out, &cfg, &[1.0; 4]).unwrap();
+        let losses = sgdor::train::targets::compute_losses(&out, &tg, &cfg, Stage::Full);
+        for (name, l) in sgdor::model::losses::LOSS_NAMES.iter().zip(losses.values()) {
+            assert!(l.double_value(&[]) > 0.0, "loss {name} is zero on a generated scene");
         }
+        losses.total(&cfg.loss, Stage::Full).backward();
+        let mut missing = Vec::new();
+        for (name, v) in model.vs.variables() {
+            let g = v.grad();
+            if !g.defined() || g.abs().sum(tch::Kind::Double).double_value(&[]) == 0.0 {
+                missing.push(name);
+            }
+        }
+        missing.sort();
+        assert!(missing.is_empty(), "far_field {far_field}: parameters without gradient: {missing:?}");
     }
-    missing.sort();
-    assert!(missing.is_empty(), "parameters without gradient: {missing:?}");
+}
+
+/// With `far_field` on, the union head reads φ (its first layer has two more input columns, and
+/// they get a gradient: a generated scene has leaves in front of its fruits) and nothing else
+/// does: with the same weights outside the union head, the network without the switch gives the
+/// same rank and potential logits.
+#[test]
+fn the_far_field_cover_feeds_the_union_head_only() {
+    let t = tempfile::tempdir().unwrap();
+    dataset(t.path(), 1, true);
+    let src = source(t.path(), 0);
+    let mut cfg = test_config();
+    cfg.occlusion.far_field = true;
+    let model = Model::new(&cfg, 0).unwrap();
+    let b = batch(&cfg, &src, Augment::NONE);
+    let out = model.net.forward(&b, Stage::Full, QueryMode::Labels, false).unwrap();
+    let o = out.occl.as_ref().unwrap();
+    o.union_logits.sum(tch::Kind::Float).backward();
+    let vars = model.vs.variables();
+    let w = vars.iter().find(|(n, _)| n.contains("ffn_union.lin0.weight")).map(|(_, v)| v).unwrap();
+    let a = cfg.occlusion.attn_dim as i64;
+    assert_eq!(w.size()[1], 2 * a + 2, "the union head's first layer reads [q ‖ c ‖ φ]");
+    let g_phi = w.grad().narrow(1, 2 * a, 2).abs().sum(tch::Kind::Double).double_value(&[]);
+    assert!(g_phi > 0.0, "φ's columns get no gradient: φ is all zero on a generated scene");
+    // The rank and potential outputs do not read φ: the same weights without the switch (the
+    // union head dropped) give the same values.
+    let mut plain = cfg.clone();
+    plain.occlusion.far_field = false;
+    let other = Model::new(&plain, 0).unwrap();
+    let theirs = model.vs.variables();
+    tch::no_grad(|| {
+        for (n, mut v) in other.vs.variables() {
+            if !n.contains("ffn_union") {
+                v.copy_(&theirs[&n]);
+            }
+        }
+    });
+    let out2 = other.net.forward(&b, Stage::Full, QueryMode::Labels, false).unwrap();
+    let o2 = out2.occl.as_ref().unwrap();
+    assert_eq!(max_diff(&o.rank_logits, &o2.rank_logits).0, 0.0);
+    assert_eq!(max_diff(&o.potential_logits, &o2.potential_logits).0, 0.0);
 }
 
 /// Largest |a − b| over two float tensors, and the largest |a| (for the message).
@@ -145,8 +189,9 @@ fn factored_outputs_and_gradients_equal_the_direct_formulation() {
     let t = tempfile::tempdir().unwrap();
     dataset(t.path(), 1, true);
     let src = source(t.path(), 0);
-    for variant in ["M0", "A1", "B0", "B1"] {
-        let cfg = test_config().with_variant(variant).unwrap();
+    for variant in ["M0", "A1", "B0", "B1", "M0+far_field"] {
+        let mut cfg = test_config().with_variant(variant.trim_end_matches("+far_field")).unwrap();
+        cfg.occlusion.far_field = variant.ends_with("+far_field");
         let model = Model::new(&cfg, 0).unwrap();
         let b = batch(&cfg, &src, Augment { jitter: 0.002, dropout: 0.2 });
         let run = |form: Formulation| {

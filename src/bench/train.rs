@@ -269,7 +269,15 @@ pub fn profile_step(
         push(format!("node and edge heads ({form:?}, {} edges)", edges.src.size()[0]), t);
     }
     let queries = label_queries(&batch);
-    let (inp, l) = occlusion_input(&batch, &queries);
+    let far = cfg.occlusion.far_field.then_some(&classes[..]);
+    if far.is_some() {
+        let t = least(&mut || {
+            let _ = occlusion_input(&batch, &queries, far);
+            None
+        });
+        push("occlusion input with the far-field cover (Rust)".into(), t);
+    }
+    let (inp, l) = occlusion_input(&batch, &queries, far);
     let f = inp.fruit.size()[0];
     let real = inp.mask.to_kind(Kind::Float).sum(Kind::Float).double_value(&[]) / (f * l as i64).max(1) as f64;
     for form in [Formulation::Direct, Formulation::Factored] {

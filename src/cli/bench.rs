@@ -75,6 +75,9 @@ pub enum BenchCommand {
         /// backward, the Rust-side parts, both formulations), the least of this many repetitions.
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
         profile: Option<u16>,
+        /// Time the network with the far-field union input (`sgdor train --far-field`).
+        #[arg(long)]
+        far_field: bool,
     },
     /// Scene generation with files written: scenes/s, points/s.
     Generate {
@@ -160,8 +163,9 @@ impl BenchCommand {
                 }
             }
             #[cfg(feature = "learn")]
-            BenchCommand::Train { dir, preset, steps, torch_threads, formulation, profile } => {
-                let cfg = sgdor::model::ModelConfig::preset(&preset)?;
+            BenchCommand::Train { dir, preset, steps, torch_threads, formulation, profile, far_field } => {
+                let mut cfg = sgdor::model::ModelConfig::preset(&preset)?;
+                cfg.occlusion.far_field = far_field;
                 if let Some(reps) = profile {
                     let parts = bench::train::profile_step(&dir, &cfg, reps.into(), torch_threads.map(usize::from))?;
                     print!("{}", bench::train::profile_table(&parts));

@@ -44,6 +44,12 @@ pub struct TrainArgs {
     /// (the gains of `sgdor label DIR --variant push`); the union head keeps the occlusion labels.
     #[arg(long, default_value = "mass", value_parser = super::one_of::<RankTarget>(RankTarget::ALL.map(|t| t.name())))]
     rank_target: RankTarget,
+    /// The union head also reads the far-field cover: how much of the fruit's projected disc
+    /// the points of leaves in front of it cover, all leaves and those outside the candidate set
+    /// (which the attention never sees; docs/design.md#far-field-union-input). Not in the
+    /// paper's model.
+    #[arg(long)]
+    far_field: bool,
     /// Continue the run in OUT.
     #[arg(long)]
     resume: bool,
@@ -78,6 +84,7 @@ impl TrainArgs {
             cfg.train.lr = lr;
         }
         cfg.loss.rank_target = self.rank_target;
+        cfg.occlusion.far_field = self.far_field;
         if self.init.is_some() {
             cfg = cfg.fine_tune();
         }

@@ -99,6 +99,10 @@ pub struct OcclusionConfig {
     pub direction_cues: bool,
     /// Candidate radius around the fruit centroid, metres (when candidates come from predictions).
     pub candidate_radius: f32,
+    /// The union head also reads the far-field cover φ_ik ([`super::far_field`]; not in the
+    /// paper's model). Absent in a config file: off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub far_field: bool,
 }
 
 /// Loss weights and supervised-set parameters (paper §IV-G).
@@ -324,6 +328,7 @@ impl ModelConfig {
                 pair_geometry: true,
                 direction_cues: true,
                 candidate_radius: crate::occlusion::labels::CANDIDATE_RADIUS,
+                far_field: false,
             },
             loss: LossConfig {
                 local: 1.0,
@@ -560,5 +565,23 @@ mod tests {
         }
         assert!(ModelConfig::cpu().with_variant("A9").unwrap_err().to_string().contains("B0"));
         assert!(ModelConfig::preset("gpu").is_err());
+    }
+
+    /// The far-field switch is written only when on, so the config of every checkpoint trained
+    /// before it (and every cell fingerprint made from one) reads back and serialises unchanged.
+    #[test]
+    fn the_far_field_switch_is_absent_when_off() {
+        let off = ModelConfig::cpu();
+        let json = serde_json::to_string(&off).unwrap();
+        assert!(!json.contains("far_field"), "{json}");
+        let mut on = off.clone();
+        on.occlusion.far_field = true;
+        let json = serde_json::to_string(&on).unwrap();
+        assert!(json.contains("\"far_field\":true"), "{json}");
+        assert_eq!(serde_json::from_str::<ModelConfig>(&json).unwrap(), on);
+        let shipped =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/sgdor-cpu/config.json")).unwrap();
+        let cfg: ModelConfig = serde_json::from_str(&shipped).unwrap();
+        assert!(!cfg.occlusion.far_field);
     }
 }

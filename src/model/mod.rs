@@ -6,7 +6,8 @@
 //! * [`gine`]: the residual GINE backbone.
 //! * [`heads`]: node semantics, offsets, extents, edge existence and relation type.
 //! * [`attention`]: multi-head self-attention and the encoder layer.
-//! * [`occlusion`]: the direction-conditioned leaf-set attention module.
+//! * [`occlusion`]: the direction-conditioned leaf-set attention module; [`far_field`]: the
+//!   union head's optional input on leaves outside the candidate set.
 //! * [`losses`]: the training objectives.
 //! * [`input`]: point sampling, augmentation and targets from a scene.
 //! * [`net`]: the network end to end; [`formulation`]: the reference and the factored (fast)
@@ -18,6 +19,7 @@
 pub mod attention;
 pub mod checkpoint;
 pub mod config;
+pub mod far_field;
 pub mod formulation;
 pub mod gine;
 pub mod heads;

@@ -6,6 +6,7 @@
 //! the backbone, the heads and the occlusion module.
 
 use super::config::{ModelConfig, NUM_CLASSES, NodeFeatures};
+use super::far_field::{FAR_FIELD_DIM, FarLeaf, far_field_cover, far_leaves};
 use super::formulation::Formulation;
 use super::gine::{EdgeTensors, ResGine};
 use super::heads::{HeadOutputs, Heads};
@@ -22,6 +23,7 @@ use crate::occlusion::{FruitFrame, K, frame_from_axis};
 use crate::plant::OrganClass;
 use anyhow::{Context, Result};
 use parry3d::math::Vec3;
+use rayon::prelude::*;
 use std::sync::Arc;
 use tch::{Device, Kind, Tensor, nn};
 
@@ -273,7 +275,8 @@ impl SgDor {
             };
             out.queries.push(qs);
         }
-        let (inp, l) = occlusion_input(batch, &out.queries);
+        let far = self.cfg.occlusion.far_field.then_some(&local_classes[..]);
+        let (inp, l) = occlusion_input(batch, &out.queries, far);
         out.max_leaves = l;
         out.occl = Some(self.occl.forward_with(&h, &inp, train, formulation));
         Ok(out)
@@ -332,8 +335,15 @@ pub fn candidate_edges(
     (graphs, edge_offset, edges, prior)
 }
 
-/// The occlusion input of `queries` (per scene of `batch`) and the padded candidate count L.
-pub fn occlusion_input(batch: &PreparedBatch, queries: &[Vec<Query>]) -> (OcclusionInput, usize) {
+/// The occlusion input of `queries` (per scene of `batch`) and the padded candidate count L;
+/// with `far_classes` (the network's node classes, batch order: the config's `far_field` is on)
+/// also the far-field cover of every query, its leaves by the cloud's classes where the cloud
+/// has them (as the `silhouette` ranker reads them), else by `far_classes`.
+pub fn occlusion_input(
+    batch: &PreparedBatch,
+    queries: &[Vec<Query>],
+    far_classes: Option<&[OrganClass]>,
+) -> (OcclusionInput, usize) {
     let f: usize = queries.iter().map(|q| q.len()).sum();
     let l = queries.iter().flatten().map(|q| q.leaves.len()).max().unwrap_or(0).max(1);
     let mut fruit_idx = Vec::with_capacity(f);
@@ -366,12 +376,35 @@ pub fn occlusion_input(batch: &PreparedBatch, queries: &[Vec<Query>]) -> (Occlus
         }
     }
     let (fi, li) = (f as i64, l as i64);
+    let far = far_classes.map(|classes| {
+        let per_query: Vec<(usize, &Query)> =
+            queries.iter().enumerate().flat_map(|(s, qs)| qs.iter().map(move |q| (s, q))).collect();
+        let leaves: Vec<Vec<FarLeaf>> = batch
+            .scenes
+            .par_iter()
+            .enumerate()
+            .map(|(s, scene)| {
+                if scene.has_classes {
+                    let own: Vec<OrganClass> = scene.nodes.iter().map(|n| n.class).collect();
+                    far_leaves(scene, &own)
+                } else {
+                    far_leaves(scene, &classes[batch.node_offset[s]..batch.node_offset[s + 1]])
+                }
+            })
+            .collect();
+        let phi: Vec<f32> = per_query
+            .par_iter()
+            .flat_map_iter(|&(s, q)| far_field_cover(&batch.scenes[s], &leaves[s], q).into_iter().flatten())
+            .collect();
+        Tensor::from_slice(&phi).view([fi, K as i64, FAR_FIELD_DIM as i64])
+    });
     let inp = OcclusionInput {
         fruit: Tensor::from_slice(&fruit_idx),
         leaf: Tensor::from_slice(&leaf_idx).view([fi, li]),
         mask: Tensor::from_slice(&mask).view([fi, li]),
         pair: Tensor::from_slice(&pair).view([fi, li, PAIR_GEOMETRY_DIM as i64]),
         cues: Tensor::from_slice(&cues).view([fi, K as i64, li, CUE_DIM as i64]),
+        far,
     };
     (inp, l)
 }

@@ -5,10 +5,12 @@
 //! q_ik = MLP_q([h_i ‖ e_k]); k_ijk, v_ijk = MLP_k/v([h^ctx_j ‖ g_ij ‖ r_ijk]);
 //! ŝ_ijk = ⟨q_ik, k_ijk⟩ / √D_A (the potential logit); α = softmax_j(ŝ / T);
 //! c_ik = Σ_j α v_ijk; û_ik = σ(FFN_u([q_ik ‖ c_ik])); rank logits
-//! r̂_ijk = FFN_r([q_ik ‖ c_ik ‖ v_ijk ‖ ŝ_ijk]).
+//! r̂_ijk = FFN_r([q_ik ‖ c_ik ‖ v_ijk ‖ ŝ_ijk]). With `far_field` on, the union head reads
+//! [q_ik ‖ c_ik ‖ φ_ik] ([`super::far_field`]).
 
 use super::attention::EncoderLayer;
 use super::config::{LeafEncoder, OcclusionConfig};
+use super::far_field::FAR_FIELD_DIM;
 use super::formulation::Formulation;
 use super::mlp::Mlp;
 use crate::graph::PAIR_GEOMETRY_DIM;
@@ -34,6 +36,8 @@ pub struct OcclusionInput {
     pub pair: Tensor,
     /// Direction cues r_ijk `[F, K, L, 2]`.
     pub cues: Tensor,
+    /// Far-field cover φ_ik `[F, K, 2]` (present when the config's `far_field` is on).
+    pub far: Option<Tensor>,
 }
 
 /// Outputs per (fruit, direction, leaf).
@@ -83,7 +87,13 @@ impl OcclusionModule {
             q: Mlp::new(&p / "mlp_q", node_dim + cfg.dir_embed, &[hidden], a, dropout),
             k: Mlp::new(&p / "mlp_k", w + g + r, &[hidden], a, dropout),
             v: Mlp::new(&p / "mlp_v", w + g + r, &[hidden], a, dropout),
-            union: Mlp::new(&p / "ffn_union", 2 * a, &[hidden], 1, dropout),
+            union: Mlp::new(
+                &p / "ffn_union",
+                2 * a + if cfg.far_field { FAR_FIELD_DIM } else { 0 },
+                &[hidden],
+                1,
+                dropout,
+            ),
             rank: Mlp::new(&p / "ffn_rank", 3 * a + 1, &[hidden], 1, dropout),
         }
     }
@@ -160,6 +170,16 @@ impl OcclusionModule {
         }
     }
 
+    /// û's logits `[F, K]` from [q ‖ c] `[F, K, 2A]` and φ where the input has it
+    /// ([`super::net::occlusion_input`] builds it exactly when the config's `far_field` is on).
+    fn union_logits(&self, qc: &Tensor, inp: &OcclusionInput, train: bool) -> Tensor {
+        match &inp.far {
+            Some(far) => self.union.forward(&Tensor::cat(&[qc, far], 2), train),
+            None => self.union.forward(qc, train),
+        }
+        .squeeze_dim(2)
+    }
+
     /// Attention pooling weights α `[F, K, L]` from the scores ŝ `[F, K, L]`.
     fn pool(&self, s: &Tensor, mask: &Tensor) -> Tensor {
         let (f, k, l) = s.size3().unwrap_or((0, 0, 0));
@@ -190,7 +210,7 @@ impl OcclusionModule {
         let alpha = self.pool(&s, &inp.mask);
         let c = (alpha.unsqueeze(3) * &vals).sum_dim_intlist([2].as_slice(), false, Kind::Float); // [F, K, A]
         let qc = Tensor::cat(&[q.shallow_clone(), c], 2);
-        let union_logits = self.union.forward(&qc, train).squeeze_dim(2);
+        let union_logits = self.union_logits(&qc, inp, train);
         let rank_in = Tensor::cat(&[qc.unsqueeze(2).expand([f, k, l, 2 * a], false), vals, s.unsqueeze(3)], 3);
         let mask = inp.mask.unsqueeze(1).expand([f, k, l], false);
         let rank_logits = self.rank.forward(&rank_in, train).squeeze_dim(3).masked_fill(&mask.logical_not(), MASKED);
@@ -264,7 +284,7 @@ impl OcclusionModule {
         let c = pooled.matmul(&self.v.weight(1).tr())
             + alpha.sum_dim_intlist([2].as_slice(), true, Kind::Float) * self.v.bias(1); // [F, K, A]
         let qc = Tensor::cat(&[q.shallow_clone(), c], 2);
-        let union_logits = self.union.forward(&qc, train).squeeze_dim(2);
+        let union_logits = self.union_logits(&qc, inp, train);
         let r = &self.rank;
         let w_v = r.first_weight(2 * a, a); // [H, A]
         let fold = w_v.matmul(self.v.weight(1)); // [H, H_v]

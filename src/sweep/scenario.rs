@@ -208,6 +208,10 @@ pub struct TrainSettings {
     /// gains; the cell's dataset needs `labels_push.json`, see `sgdor label --variant push`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rank_target: Option<String>,
+    /// Whether the union head also reads the far-field cover of leaves outside the candidate
+    /// set (absent: off, the paper's model; `sgdor train --far-field`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub far_field: Option<bool>,
     /// Model folder every cell's training starts from (fine-tuning; absent: a fresh
     /// initialisation), relative to where `sgdor sweep` runs. Its network must be the one
     /// `preset` and `variant` build; every head trains from the first epoch
@@ -226,6 +230,7 @@ impl Default for TrainSettings {
             jitter: None,
             lr: None,
             rank_target: None,
+            far_field: None,
             init: None,
         }
     }
@@ -315,8 +320,16 @@ fn problem(e: &anyhow::Error) -> String {
 
 /// Settings a scenario may leave out (then the default applies) that a `[sweep]` axis may still
 /// set, as dotted paths.
-pub const OPTIONAL_SETTINGS: [&str; 7] =
-    ["train.epochs", "train.jitter", "train.lr", "train.rank_target", "train.init", "robot", "observation"];
+pub const OPTIONAL_SETTINGS: [&str; 8] = [
+    "train.epochs",
+    "train.jitter",
+    "train.lr",
+    "train.rank_target",
+    "train.far_field",
+    "train.init",
+    "robot",
+    "observation",
+];
 
 /// A scenario as written in its TOML file, with defaults filled in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -500,6 +513,9 @@ impl TrainSettings {
         if let Some(t) = &self.rank_target {
             cfg.loss.rank_target = t.parse().map_err(|e| anyhow::anyhow!("field `train.rank_target`: {e}"))?;
         }
+        if let Some(f) = self.far_field {
+            cfg.occlusion.far_field = f;
+        }
         if self.init.is_some() {
             cfg = cfg.fine_tune();
         }
@@ -616,6 +632,22 @@ mod tests {
     use super::*;
 
     const BASE: &str = "name = \"t\"\nseed = 1\nrankers = [\"random\"]\n";
+
+    /// `train.far_field` is absent from a scenario's identity unless set (so every cell
+    /// fingerprint made before it stays the same) and switches the network's union input.
+    #[test]
+    fn train_far_field_is_off_unless_set() {
+        let s = parse_scenario(BASE, "t.toml").unwrap();
+        assert_eq!(s.train.far_field, None);
+        assert!(!toml::to_string(&s).unwrap().contains("far_field"));
+        let s = parse_scenario(&format!("{BASE}[train]\nfar_field = true\n"), "t.toml").unwrap();
+        assert_eq!(s.train.far_field, Some(true));
+        assert_eq!(parse_scenario(&toml::to_string(&s).unwrap(), "again.toml").unwrap(), s);
+        #[cfg(feature = "learn")]
+        assert!(s.train.model_config().unwrap().occlusion.far_field);
+        let e = parse_scenario(&format!("{BASE}[train]\nfar_field = 1\n"), "t.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("far_field"), "{e:#}");
+    }
 
     #[test]
     fn train_epochs_jitter_and_lr_default_to_the_presets() {

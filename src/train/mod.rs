@@ -265,12 +265,14 @@ pub fn check_init(dir: &std::path::Path, cfg: &ModelConfig) -> Result<()> {
         return Err(SettingError::new(
             Setting::Init,
             format!(
-                "{}: builds another network (preset {}, variant {}) than this run (preset {}, variant {}); fine-tune with the same preset and variant",
+                "{}: builds another network (preset {}, variant {}{}) than this run (preset {}, variant {}{}); fine-tune with the same preset, variant and far-field switch",
                 dir.display(),
                 stored.preset,
                 stored.variant,
+                if stored.occlusion.far_field { ", far field" } else { "" },
                 cfg.preset,
-                cfg.variant
+                cfg.variant,
+                if cfg.occlusion.far_field { ", far field" } else { "" },
             ),
         )
         .into());
