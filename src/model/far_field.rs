@@ -21,7 +21,7 @@
 use super::input::SceneSource;
 use super::net::Query;
 use crate::occlusion::K;
-use crate::occlusion::view::view_basis;
+use crate::occlusion::view::{fitted_disc_radius, splat, view_basis};
 use crate::occlusion::zbuffer::SPLAT_RADIUS;
 use crate::plant::OrganClass;
 use parry3d::math::Vec3;
@@ -68,27 +68,19 @@ pub fn far_field_cover(src: &SceneSource, leaves: &[FarLeaf], q: &Query) -> [[f3
     }
     let s = FAR_FIELD_PIXEL;
     let c = Vec3::from_array(q.frame.origin);
-    let candidate = |j: usize| q.leaves.contains(&Some(j));
+    let is_far: Vec<bool> = leaves.iter().map(|l| !q.leaves.contains(&Some(l.node))).collect();
     for (k, d) in q.frame.directions().into_iter().enumerate() {
         let (u, v) = view_basis(d);
         let project = |p: Vec3| ((p - c).dot(u) / s, (p - c).dot(v) / s);
-        let mut radii: Vec<f32> = fruit
-            .iter()
-            .map(|p| {
-                let (a, b) = project(Vec3::from_array(*p));
-                (a * a + b * b).sqrt()
-            })
-            .collect();
-        radii.sort_by(f32::total_cmp);
-        let r = radii[((radii.len() as f32 * 0.95) as usize).min(radii.len() - 1)].max(0.5);
-        // Pixel (x, y) has its centre at (x + 0.5, y + 0.5) − h; the disc holds the centres within r.
+        let Some(r) = fitted_disc_radius(fruit.iter().map(|p| Vec3::from_array(*p)), project) else { break };
+        // Grid index x holds pixel x − h (centre x − h + 0.5); the disc holds the centres within r.
         let h = r.ceil() as i32 + 1;
         let side = (2 * h) as usize;
         let centre = |x: i32| (x - h) as f32 + 0.5;
         let in_disc = |x: i32, y: i32| centre(x).powi(2) + centre(y).powi(2) <= r * r;
         let mut any = vec![false; side * side];
         let mut far = vec![false; side * side];
-        for leaf in leaves {
+        for (leaf, &is_far) in leaves.iter().zip(&is_far) {
             if (leaf.centroid - c).dot(d) + leaf.reach <= 0.0 {
                 continue;
             }
@@ -97,28 +89,22 @@ pub fn far_field_cover(src: &SceneSource, leaves: &[FarLeaf], q: &Query) -> [[f3
             if a * a + b * b > lim * lim {
                 continue;
             }
-            let is_far = !candidate(leaf.node);
-            let rs = SPLAT_RADIUS;
             for &p in &leaf.points {
                 if (p - c).dot(d) <= 0.0 {
                     continue;
                 }
                 let (a, b) = project(p);
-                if a * a + b * b > (r + rs + 1.0).powi(2) {
+                if a * a + b * b > (r + SPLAT_RADIUS + 1.0).powi(2) {
                     continue;
                 }
-                let (x0, x1) = ((a + h as f32 - rs - 0.5).floor() as i32, (a + h as f32 + rs - 0.5).ceil() as i32);
-                let (y0, y1) = ((b + h as f32 - rs - 0.5).floor() as i32, (b + h as f32 + rs - 0.5).ceil() as i32);
-                for x in x0.max(0)..=x1.min(2 * h - 1) {
-                    for y in y0.max(0)..=y1.min(2 * h - 1) {
-                        let (dx, dy) = (centre(x) - a, centre(y) - b);
-                        if dx * dx + dy * dy <= rs * rs && in_disc(x, y) {
-                            let i = x as usize * side + y as usize;
-                            any[i] = true;
-                            far[i] |= is_far;
-                        }
+                splat(a, b, SPLAT_RADIUS, &mut |px, py| {
+                    let (x, y) = (px + h, py + h);
+                    if (0..2 * h).contains(&x) && (0..2 * h).contains(&y) && in_disc(x, y) {
+                        let i = x as usize * side + y as usize;
+                        any[i] = true;
+                        far[i] |= is_far;
                     }
-                }
+                });
             }
         }
         let mut disc = 0u32;

@@ -20,6 +20,40 @@ pub fn view_basis(d: Vec3) -> (Vec3, Vec3) {
     (u, v)
 }
 
+/// Calls `out` for every pixel (in units of the pixel edge, pixel `(x, y)` centred at
+/// `(x + 0.5, y + 0.5)`) whose centre lies within `r` of the projected point `(a, b)`: the splat
+/// of one point on a view plane, as the `silhouette` ranker and the network's far-field cover
+/// draw them.
+pub fn splat(a: f32, b: f32, r: f32, out: &mut impl FnMut(i32, i32)) {
+    let (x0, x1) = ((a - r - 0.5).floor() as i32, (a + r - 0.5).ceil() as i32);
+    let (y0, y1) = ((b - r - 0.5).floor() as i32, (b + r - 0.5).ceil() as i32);
+    for x in x0..=x1 {
+        for y in y0..=y1 {
+            let (dx, dy) = (x as f32 + 0.5 - a, y as f32 + 0.5 - b);
+            if dx * dx + dy * dy <= r * r {
+                out(x, y);
+            }
+        }
+    }
+}
+
+/// Radius, in pixels, of the disc fitted to a fruit's points projected by `project` (pixel
+/// coordinates relative to the disc's centre): the 95th percentile of their distances from the
+/// centre, at least half a pixel. `None` for no points.
+pub fn fitted_disc_radius(points: impl Iterator<Item = Vec3>, project: impl Fn(Vec3) -> (f32, f32)) -> Option<f32> {
+    let mut radii: Vec<f32> = points
+        .map(|p| {
+            let (a, b) = project(p);
+            (a * a + b * b).sqrt()
+        })
+        .collect();
+    if radii.is_empty() {
+        return None;
+    }
+    radii.sort_by(f32::total_cmp);
+    Some(radii[((radii.len() as f32 * 0.95) as usize).min(radii.len() - 1)].max(0.5))
+}
+
 /// `d` tilted by [`JITTER_DEG`] about a random axis perpendicular to it. The axis angle in the
 /// (u, v) plane is drawn from a stream seeded by (scene seed, fruit id, direction k), so every
 /// fruit-direction gets its own, reproducible tilt.

@@ -9,7 +9,7 @@
 
 use super::{Ranker, Ranking, SceneInput, SceneRanking};
 use crate::graph::nodes::instance_indices;
-use crate::occlusion::view::view_basis;
+use crate::occlusion::view::{fitted_disc_radius, splat, view_basis};
 use crate::occlusion::zbuffer::SPLAT_RADIUS;
 use crate::occlusion::{FruitLabels, K};
 use crate::plant::OrganClass;
@@ -26,20 +26,6 @@ pub struct SilhouetteRanker {
     /// points), or all of them; with fewer points each splat grows so that it covers the same
     /// area per point as the full cloud. `silhouette:128` sees what the network sees (N_p = 128).
     pub points_per_instance: Option<usize>,
-}
-
-/// Pixels (in units of the voxel size) whose centres lie within `r` of the projected point.
-fn splat(a: f32, b: f32, r: f32, out: &mut impl FnMut(i32, i32)) {
-    let (x0, x1) = ((a - r - 0.5).floor() as i32, (a + r - 0.5).ceil() as i32);
-    let (y0, y1) = ((b - r - 0.5).floor() as i32, (b + r - 0.5).ceil() as i32);
-    for x in x0..=x1 {
-        for y in y0..=y1 {
-            let (dx, dy) = (x as f32 + 0.5 - a, y as f32 + 0.5 - b);
-            if dx * dx + dy * dy <= r * r {
-                out(x, y);
-            }
-        }
-    }
 }
 
 /// A scene's points as the silhouette rankers read them.
@@ -129,15 +115,7 @@ pub(super) fn disc_coverage(
             let d = f.frame.direction(k);
             let (u, v) = view_basis(d);
             let project = |p: Vec3| ((p - centroid).dot(u) / s, (p - centroid).dot(v) / s);
-            let mut radii: Vec<f32> = pts
-                .iter()
-                .map(|&p| {
-                    let (a, b) = project(p);
-                    (a * a + b * b).sqrt()
-                })
-                .collect();
-            radii.sort_by(f32::total_cmp);
-            let r = radii[((radii.len() as f32 * 0.95) as usize).min(radii.len() - 1)].max(0.5);
+            let r = fitted_disc_radius(pts.iter().copied(), project).unwrap_or(0.5);
             let mut disc = HashSet::new();
             splat(0.0, 0.0, r, &mut |x, y| {
                 disc.insert((x, y));
