@@ -354,6 +354,27 @@ fn training_sweep_evaluates_its_models_and_reports_table_ii() {
     let o = sweep(&s, &out, &[]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("0 cells run, 2 already finished"));
     assert_eq!(before, std::fs::read(out.join("eval.csv")).unwrap());
+    // The trained models are drawn on the NDCG@3 charts beside the scenario's rankers (they are
+    // not pushed, so no gain@1 chart exists here).
+    let r = sgdor::sweep::run_sweep(&sgdor::sweep::SweepOptions {
+        scenario: s.clone(),
+        out: Some(out.clone()),
+        jobs: None,
+        shard: None,
+        progress: false,
+        allow_large: false,
+    })
+    .unwrap();
+    assert_eq!(r.ran, 0);
+    let names = |labels: Vec<&str>| labels.iter().map(|l| l.to_string()).collect::<Vec<_>>();
+    let bars = r.plots.bars.iter().find(|b| b.file == "ndcg3_by_ranker.png").expect("ndcg3 bars");
+    assert_eq!(names(bars.bars.iter().map(|b| b.label.as_str()).collect()), ["silhouette", sgdor::sweep::CELL_RANKER]);
+    let line = r.plots.lines.iter().find(|l| l.file == "ndcg3_vs_train_variant.png").expect("ndcg3 line chart");
+    let series: Vec<&str> = line.series.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names(series), ["silhouette", sgdor::sweep::CELL_RANKER]);
+    let model = &line.series[1].1;
+    assert!(model.iter().all(|e| e.as_ref().is_some_and(|e| (0.0..=1.0).contains(&e.mean))), "{model:?}");
+    assert!(r.plots.bars.iter().all(|b| b.file != "gain1_by_ranker.png"));
 }
 
 #[cfg(feature = "learn")]

@@ -59,9 +59,12 @@ fn draw_err(e: impl std::fmt::Display) -> anyhow::Error {
 
 /// The name a chart shows for a ranker: `model:PATH` becomes the checkpoint folder's name
 /// (`model:models/sgdor-cpu` → `sgdor-cpu`), `csv:PATH` becomes `csv:` and the file stem
-/// (`csv:path/to/x.csv` → `csv:x`); anything else is shown as it is. Long paths would not fit
-/// beside a bar or in a legend.
+/// (`csv:path/to/x.csv` → `csv:x`); a training sweep's own model (`model:cell`, not a path) and
+/// anything else are shown as they are. Long paths would not fit beside a bar or in a legend.
 pub fn display_name(label: &str) -> String {
+    if label == crate::sweep::CELL_RANKER {
+        return label.to_string();
+    }
     if let Some(path) = label.strip_prefix("model:") {
         if let Some(name) = Path::new(path).file_name() {
             return name.to_string_lossy().into_owned();
@@ -664,6 +667,7 @@ mod tests {
     fn display_names_are_short() {
         assert_eq!(display_name("model:models/sgdor-cpu"), "sgdor-cpu");
         assert_eq!(display_name("model:models/sgdor-cpu/"), "sgdor-cpu");
+        assert_eq!(display_name("model:cell"), "model:cell");
         assert_eq!(display_name("csv:path/to/x.csv"), "csv:x");
         assert_eq!(display_name("oracle-mass"), "oracle-mass");
         assert_eq!(display_name("random:4"), "random:4");

@@ -14,5 +14,5 @@ pub mod scenario;
 pub mod shared;
 
 pub use cells::{Cell, expand_cells};
-pub use run::{SweepOptions, merge_sweeps, run_sweep};
+pub use run::{CELL_RANKER, SweepOptions, SweepPlots, merge_sweeps, run_sweep};
 pub use scenario::{Scenario, load_scenario};

@@ -148,7 +148,10 @@ fn identity(s: &Scenario) -> Result<String> {
     Ok(toml::to_string(s)?)
 }
 
-/// Trains (or resumes training) the cell's model and loads it as the ranker `model:cell`.
+/// The ranker name of a training cell's own model in its rows (eval, per-query files, summary).
+pub const CELL_RANKER: &str = "model:cell";
+
+/// Trains (or resumes training) the cell's model and loads it as the ranker [`CELL_RANKER`].
 #[cfg(feature = "learn")]
 fn train_cell_model(
     s: &Scenario,
@@ -169,7 +172,7 @@ fn train_cell_model(
         stop_after_epochs: None,
     })
     .map_err(super::scenario::keyed_any)?;
-    Ok(Box::new(crate::rank::model_ranker::ModelRanker::load("model:cell", out)?))
+    Ok(Box::new(crate::rank::model_ranker::ModelRanker::load(CELL_RANKER, out)?))
 }
 
 #[cfg(not(feature = "learn"))]
@@ -847,14 +850,19 @@ fn write_finals(
         plots.lines.extend(charts);
     }
 
-    // Plots: pooled over every cell per ranker, then along each axis.
+    // Plots: pooled over every cell per ranker, then along each axis. A training sweep's own
+    // model has ranking rows only (it is not pushed), so it appears on the NDCG@3 charts alone.
+    let mut plotted = order.clone();
+    if s.train.enabled {
+        plotted.insert(s.rankers.len(), CELL_RANKER.to_string());
+    }
     let pooled = |r: &str, pick: PoolValues, filter: &dyn Fn(&[String]) -> bool| -> Vec<f64> {
         pools.iter().filter(|(k, _)| k.0 == r && filter(&k.1)).flat_map(|(_, p)| pick(p).iter().copied()).collect()
     };
     let metrics: [(&str, &str, PoolValues); 2] =
         [("gain1", "gain@1", |p: &Pool| &p.gain[0]), ("ndcg3", "NDCG@3", |p: &Pool| &p.ndcg3)];
     for (file, name, pick) in metrics {
-        let bars: Vec<Estimate> = order.iter().filter_map(|r| ci(&pooled(r, pick, &|_| true), seed, r)).collect();
+        let bars: Vec<Estimate> = plotted.iter().filter_map(|r| ci(&pooled(r, pick, &|_| true), seed, r)).collect();
         if bars.is_empty() {
             continue;
         }
@@ -872,7 +880,7 @@ fn write_finals(
                     ticks.push(t);
                 }
             }
-            let series: Vec<(String, Vec<Option<Estimate>>)> = order
+            let series: Vec<(String, Vec<Option<Estimate>>)> = plotted
                 .iter()
                 .filter(|r| bars.iter().any(|b| &b.label == *r))
                 .map(|r| {
