@@ -100,7 +100,7 @@ pub struct ReportArgs {
     })))]
     table: PaperTable,
     /// Ranker whose rows make the table.
-    #[arg(long, default_value = "model:cell")]
+    #[arg(long, default_value = sgdor::sweep::CELL_RANKER)]
     ranker: String,
     /// Output CSV (a Markdown copy is written beside it as .md).
     #[arg(long)]
