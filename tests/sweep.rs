@@ -379,6 +379,37 @@ fn training_sweep_evaluates_its_models_and_reports_table_ii() {
 
 #[cfg(feature = "learn")]
 #[test]
+fn a_training_sweep_pushes_its_model_and_lets_it_pick_in_episodes() {
+    let t = tempfile::tempdir().unwrap();
+    let s = t.path().join("trp.toml");
+    std::fs::write(
+        &s,
+        "name = \"trp\"\nseed = 1\nscenes = 3\nval_fraction = 0.34\nrankers = [\"random\"]\n[plant.row]\nrows = 1\nstems_per_row = 2\n[push]\nqueries_per_scene = 2\n[train]\nenabled = true\nepochs = 1\n[episode]\nmax_pushes = 1\nqueries_per_scene = 1\n",
+    )
+    .unwrap();
+    let out = t.path().join("out");
+    sweep(&s, &out, &[]);
+    let cell = sgdor::sweep::CELL_RANKER;
+    // The push benchmark ranks the same queries with the cell's model as with the scenario's
+    // rankers, under the name of its evaluation rows.
+    let queries = csv_maps(&out.join("cells/0000/queries.csv"));
+    let of = |r: &str| queries.iter().filter(|q| q["ranker"] == r).count();
+    assert!(of(cell) > 0 && of(cell) == of("random"), "{} model:cell, {} random", of(cell), of("random"));
+    let summary = csv_maps(&out.join("summary.csv"));
+    let names: Vec<&str> = summary.iter().map(|r| r["ranker"].as_str()).collect();
+    assert_eq!(names, ["random", "sim-oracle", cell]);
+    assert!(summary[2]["gain1"].parse::<f64>().is_ok_and(|g| g.is_finite()), "{:?}", summary[2]);
+    let pairs = csv_maps(&out.join("pairs.csv"));
+    assert!(pairs.iter().any(|r| r["ranker_a"] == "random" && r["ranker_b"] == cell && r["metric"] == "gain@1"));
+    // In episodes it picks after the scenario's rankers, before greedy-sim.
+    let pooled = csv_maps(&out.join("episode_summary.csv"));
+    let pickers: Vec<&str> = pooled.iter().map(|r| r["ranker"].as_str()).collect();
+    assert_eq!(pickers, ["random", cell, "greedy-sim"]);
+    assert!(csv_maps(&out.join("episodes.csv")).iter().any(|r| r["ranker"] == cell));
+}
+
+#[cfg(feature = "learn")]
+#[test]
 fn a_training_sweep_checks_its_init_model_before_any_cell_runs() {
     let t = tempfile::tempdir().unwrap();
     let s = t.path().join("ti.toml");

@@ -27,7 +27,7 @@ use crate::dataset::scene_file::read_labels;
 use crate::dataset::{SplitChoice, check_observations, load_observation, load_scene, scene_dir_name};
 use crate::error::{Setting, SettingError};
 use crate::occlusion::{K, LabelVariant};
-use crate::rank::{Ranker, parse_ranker};
+use crate::rank::{NamedModel, load_rankers};
 use crate::sim::measure::Renderer;
 use crate::sim::model::PhysicsModel;
 use crate::sim::physics::{PhysicsOptions, SimScene};
@@ -76,6 +76,9 @@ pub struct EpisodeOptions {
     pub dir: PathBuf,
     /// Ranker names (as for `sgdor eval`); `greedy-sim` runs after them whatever is named.
     pub rankers: Vec<String>,
+    /// Trained models that pick after `rankers` (before `greedy-sim`) under names of their own
+    /// (a training sweep's `model:cell`).
+    pub models: Vec<NamedModel>,
     /// The observation whose views and settings the robot re-renders at each step; `None`:
     /// the complete posed cloud.
     pub observation: Option<String>,
@@ -109,6 +112,7 @@ impl EpisodeOptions {
         Self {
             dir,
             rankers,
+            models: Vec::new(),
             observation: None,
             max_pushes: DEFAULT_MAX_PUSHES,
             split: SplitChoice::All,
@@ -126,7 +130,7 @@ impl EpisodeOptions {
 
     /// Checks the settings that need no dataset.
     pub fn validate(&self) -> Result<()> {
-        if self.rankers.is_empty() {
+        if self.rankers.is_empty() && self.models.is_empty() {
             return Err(SettingError::new(Setting::Rankers, "name at least one ranker").into());
         }
         if !(1..=MAX_MAX_PUSHES).contains(&self.max_pushes) {
@@ -181,7 +185,7 @@ pub fn eligible_queries(
 pub fn run_episodes(opts: &EpisodeOptions) -> Result<EpisodeOutput> {
     opts.validate()?;
     let manifest = read_manifest(&opts.dir)?;
-    let rankers = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<Vec<Box<dyn Ranker>>, _>>()?;
+    let rankers = load_rankers(&opts.rankers, &opts.models)?;
     let mut scenes = manifest.split_scenes(opts.split);
     if let Some(n) = opts.scenes {
         scenes.truncate(n);

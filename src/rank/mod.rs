@@ -174,14 +174,7 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
         if path.is_empty() {
             return Err(refused("no folder given (write model:PATH)".into()));
         }
-        #[cfg(feature = "learn")]
-        return model_ranker::ModelRanker::load(name, std::path::Path::new(path))
-            .map(|r| Box::new(r) as Box<dyn Ranker>)
-            .map_err(|e| refused(format!("{e:#}")));
-        #[cfg(not(feature = "learn"))]
-        return Err(refused(format!(
-            "`{path}` needs the network, but this sgdor was built without the `learn` feature"
-        )));
+        return load_model(name, std::path::Path::new(path));
     }
     if let Some(path) = name.strip_prefix("csv:") {
         if path.is_empty() {
@@ -228,6 +221,38 @@ pub fn parse_ranker(name: &str) -> Result<Box<dyn Ranker>, SettingError> {
     })
 }
 
+/// A trained checkpoint folder ranked under a name of its own rather than as `model:PATH`: a
+/// training sweep's model is `model:cell` in its push and episode rows, as in its evaluation rows,
+/// wherever the cell's folder lies.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct NamedModel {
+    /// The ranker's name in every output row.
+    pub name: String,
+    /// The checkpoint folder (what `model:PATH` names).
+    pub dir: std::path::PathBuf,
+}
+
+/// Loads the checkpoint in `dir` as the ranker `name` (a [`SettingError`] naming it when the
+/// folder cannot be read or this build has no `learn` feature).
+fn load_model(name: &str, dir: &std::path::Path) -> Result<Box<dyn Ranker>, SettingError> {
+    let refused = |problem: String| SettingError::new(Setting::Rankers, format!("{name}: {problem}"));
+    #[cfg(feature = "learn")]
+    return model_ranker::ModelRanker::load(name, dir)
+        .map(|r| Box::new(r) as Box<dyn Ranker>)
+        .map_err(|e| refused(format!("{e:#}")));
+    #[cfg(not(feature = "learn"))]
+    return Err(refused(format!(
+        "`{}` needs the network, but this sgdor was built without the `learn` feature",
+        dir.display()
+    )));
+}
+
+/// The rankers `names` ([`parse_ranker`]) followed by the trained `models`, in that order.
+pub fn load_rankers(names: &[String], models: &[NamedModel]) -> Result<Vec<Box<dyn Ranker>>, SettingError> {
+    let named = names.iter().map(|n| parse_ranker(n));
+    named.chain(models.iter().map(|m| load_model(&m.name, &m.dir))).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -237,5 +262,14 @@ mod tests {
         assert!(parse_ranker("bogus").err().unwrap().to_string().contains("silhouette"));
         assert!(parse_ranker("random:x").is_err());
         assert_eq!(parse_ranker("random:4").unwrap().name(), "random:4");
+    }
+
+    #[test]
+    fn named_models_follow_the_named_rankers_and_fail_by_their_name() {
+        let r = load_rankers(&["random".into(), "nearest".into()], &[]).unwrap();
+        assert_eq!(r.iter().map(|r| r.name()).collect::<Vec<_>>(), ["random", "nearest"]);
+        let m = NamedModel { name: "model:cell".into(), dir: "/nonexistent/sgdor-model".into() };
+        let e = load_rankers(&["random".into()], &[m]).err().unwrap().to_string();
+        assert!(e.starts_with("rankers") && e.contains("model:cell: "), "{e}");
     }
 }

@@ -77,7 +77,7 @@ fn fields(m: &Option<MeanInterval>) -> [String; 3] {
 
 /// Writes `episodes.csv`, `episode_summary.csv` and `episode_pairs.csv` into `out` (staged) and
 /// returns the lines the sweep prints and the success curves to plot, one chart per group.
-/// `order`: the scenario's rankers, `greedy-sim` last.
+/// `order`: the scenario's rankers (then a training sweep's `model:cell`), `greedy-sim` last.
 pub fn write_episode_finals(
     axes: &[String],
     order: &[String],

@@ -12,6 +12,7 @@ use crate::metrics::Estimate;
 use crate::metrics::bootstrap_mean_ci95;
 use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows, separated_pairs};
 use crate::occlusion::LabelVariant;
+use crate::rank::NamedModel;
 use crate::rank::eval::{EvalOptions, EvalRow, evaluate_rankers};
 use crate::sim::trials::{PAIR_METRICS, QueryRecord, TrialRow, pairs_csv, queries_csv, run_push, trials_csv};
 use crate::util::csv_rows::{Columns, RowWriter, read_csv, read_rows};
@@ -335,8 +336,16 @@ fn run_cell(cell: &Cell, out: &Path, shared: &SharedDatasets) -> Result<()> {
     }
     write_atomic(&dir.join("eval.csv"), &eval_w.finish()?)?;
     write_atomic(&dir.join("eval_queries.csv"), &q_w.finish()?)?;
+    // A training cell pushes with its model too (and lets it pick in episodes), under the name
+    // its evaluation rows carry.
+    let models: Vec<NamedModel> = if s.train.enabled {
+        vec![NamedModel { name: CELL_RANKER.to_string(), dir: dir.join("model") }]
+    } else {
+        Vec::new()
+    };
     if s.push.enabled {
         let mut opts = s.push.options(ds.clone(), s.rankers.clone(), variants[0], s.robot.as_ref().map(PathBuf::from));
+        opts.models = models.clone();
         // The pushes are planned on what the rankers see.
         opts.observation = observation.clone();
         let p = run_push(&opts).with_context(|| format!("cell {}: push benchmark", cell.index))?;
@@ -347,7 +356,8 @@ fn run_cell(cell: &Cell, out: &Path, shared: &SharedDatasets) -> Result<()> {
     }
     if s.episode.enabled {
         // Episodes see what the cell's rankers saw: its observation, else the complete clouds.
-        let opts = s.episode.options(ds.clone(), s.rankers.clone(), variants[0], observation.clone(), &s.push);
+        let mut opts = s.episode.options(ds.clone(), s.rankers.clone(), variants[0], observation.clone(), &s.push);
+        opts.models = models;
         let e = crate::episode::run_episodes(&opts).with_context(|| format!("cell {}: episodes", cell.index))?;
         let edir = dir.join("episode");
         crate::episode::write_outputs(&edir, &e)?;
@@ -748,9 +758,13 @@ fn write_finals(
         write_cell_rows(staged, &out.join("queries.csv"), &columns, &queries)?;
     }
 
-    // Rankers in the scenario's order, the simulated oracle last.
+    // The summary's and pairs' order: the scenario's rankers, the simulated oracle, then a
+    // training sweep's own model.
     let mut order: Vec<String> = s.rankers.clone();
     order.push(crate::sim::trials::SIM_ORACLE.to_string());
+    if s.train.enabled {
+        order.push(CELL_RANKER.to_string());
+    }
     let rank_pos = |r: &str| order.iter().position(|x| x == r).unwrap_or(usize::MAX);
     let mut keys: Vec<&(String, Vec<String>)> = pools.keys().collect();
     keys.sort_by_key(|k| (rank_pos(&k.0), k.1.clone()));
@@ -844,18 +858,22 @@ fn write_finals(
     let mut plots = SweepPlots::default();
     if let Some(e) = episodes {
         let mut pickers = s.rankers.clone();
+        if s.train.enabled {
+            pickers.push(CELL_RANKER.to_string());
+        }
         pickers.push(crate::episode::GREEDY_SIM.to_string());
         let (text, charts) = super::episodes::write_episode_finals(&axes, &pickers, e, out, staged)?;
         table += &text;
         plots.lines.extend(charts);
     }
 
-    // Plots: pooled over every cell per ranker, then along each axis. A training sweep's own
-    // model has ranking rows only (it is not pushed), so it appears on the NDCG@3 charts alone.
-    let mut plotted = order.clone();
+    // Plots: pooled over every cell per ranker, then along each axis; a training sweep's own
+    // model follows the scenario's rankers, the simulated oracle comes last.
+    let mut plotted = s.rankers.clone();
     if s.train.enabled {
-        plotted.insert(s.rankers.len(), CELL_RANKER.to_string());
+        plotted.push(CELL_RANKER.to_string());
     }
+    plotted.push(crate::sim::trials::SIM_ORACLE.to_string());
     let pooled = |r: &str, pick: PoolValues, filter: &dyn Fn(&[String]) -> bool| -> Vec<f64> {
         pools.iter().filter(|(k, _)| k.0 == r && filter(&k.1)).flat_map(|(_, p)| pick(p).iter().copied()).collect()
     };

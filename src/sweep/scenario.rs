@@ -184,7 +184,8 @@ impl EpisodeSettings {
 }
 
 /// Training a model in every cell (`[train]`): the cell's dataset trains SG-DOR, and the model is
-/// evaluated as the ranker `model:cell` beside the scenario's rankers (not pushed).
+/// evaluated, pushed (`[push]`) and picks in episodes (`[episode]`) as the ranker `model:cell`
+/// beside the scenario's rankers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainSettings {
@@ -536,16 +537,18 @@ impl Scenario {
     /// plus its episodes' pushes ([`crate::limits::episode_pushes`]).
     pub fn work(&self) -> f64 {
         let generate = crate::limits::dataset_work(self.scenes, &self.plant, &self.cloud);
+        // A training cell pushes with its own model beside the scenario's rankers.
+        let rankers = self.rankers.len() + usize::from(self.train.enabled);
         let p = &self.push;
         let pushes = if p.enabled {
             let per_scene = (p.queries_per_scene > 0).then_some(p.queries_per_scene);
-            crate::limits::push_trials(self.scenes, self.rankers.len(), per_scene)
+            crate::limits::push_trials(self.scenes, rankers, per_scene)
         } else {
             0.0
         };
         let e = &self.episode;
         let episodes = if e.enabled {
-            crate::limits::episode_pushes(self.scenes, self.rankers.len(), e.queries_per_scene, e.max_pushes)
+            crate::limits::episode_pushes(self.scenes, rankers, e.queries_per_scene, e.max_pushes)
         } else {
             0.0
         };

@@ -36,7 +36,7 @@ use crate::dataset::SplitChoice;
 use crate::dataset::manifest::read_manifest;
 use crate::error::{Setting, SettingError};
 use crate::occlusion::LabelVariant;
-use crate::rank::{Ranker, parse_ranker};
+use crate::rank::{NamedModel, load_rankers};
 use crate::sim::engine::EngineOptions;
 use crate::sim::model::PhysicsModel;
 use crate::sim::physics::PhysicsOptions;
@@ -66,6 +66,9 @@ pub struct PushOptions {
     pub dir: PathBuf,
     /// Ranker names (as for `sgdor eval`).
     pub rankers: Vec<String>,
+    /// Trained models ranked after `rankers` under names of their own (a training sweep's
+    /// `model:cell`).
+    pub models: Vec<NamedModel>,
     /// Scenes to use.
     pub split: SplitChoice,
     /// At most this many scenes of the split (first ones), all if `None`.
@@ -105,6 +108,7 @@ impl PushOptions {
         Self {
             dir,
             rankers,
+            models: Vec::new(),
             split: SplitChoice::All,
             scenes: None,
             variant: LabelVariant::Zbuf,
@@ -125,7 +129,7 @@ impl PushOptions {
     /// Checks the settings that do not need the dataset (the physics model is checked where it
     /// is chosen: [`PhysicsModel::new`]).
     pub fn validate(&self) -> Result<(), SettingError> {
-        if self.rankers.is_empty() {
+        if self.rankers.is_empty() && self.models.is_empty() {
             return Err(SettingError::new(Setting::Rankers, "name at least one ranker"));
         }
         self.validate_trials()
@@ -191,7 +195,7 @@ pub fn prepare(opts: &PushOptions, models: &[PhysicsModel]) -> Result<Prepared> 
         m.check_primitive(opts.push.primitive)?;
     }
     let manifest = read_manifest(&opts.dir)?;
-    let rankers = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<Vec<Box<dyn Ranker>>, _>>()?;
+    let rankers = load_rankers(&opts.rankers, &opts.models)?;
     for r in &rankers {
         r.check(&manifest.split_scenes(opts.split))?;
     }
