@@ -1,6 +1,6 @@
 //! `sgdor eval`: ranking and union metrics of rankers on a dataset split, as CSV.
 
-use super::{GraphScores, Ranker, Ranking, SceneInput, parse_ranker};
+use super::{GraphScores, Ranker, Ranking, SceneInput};
 use crate::dataset::manifest::read_manifest;
 use crate::dataset::scene_file::{read_labels, read_push_labels};
 use crate::dataset::{ObservedScene, SplitChoice, check_observations, load_scene, scene_dir_name};
@@ -321,7 +321,7 @@ pub struct EvalOutput {
 
 /// Runs every ranker on every scene of the split. Nothing is written.
 pub fn evaluate(opts: &EvalOptions) -> Result<EvalOutput> {
-    let rankers = opts.rankers.iter().map(|n| parse_ranker(n)).collect::<Result<Vec<Box<dyn Ranker>>, _>>()?;
+    let rankers = super::load_rankers(&opts.rankers, &[])?;
     evaluate_rankers(opts, &rankers)
 }
 

@@ -288,8 +288,7 @@ fn run_cell(cell: &Cell, out: &Path, shared: &SharedDatasets) -> Result<()> {
     let variants: Vec<LabelVariant> = s.variants.iter().map(|v| v.parse()).collect::<Result<_, _>>()?;
     let split: SplitChoice = s.eval.split.parse()?;
     let prefix = cell_values(cell);
-    let mut rankers: Vec<Box<dyn crate::rank::Ranker>> =
-        s.rankers.iter().map(|n| crate::rank::parse_ranker(n)).collect::<Result<_, _>>()?;
+    let mut rankers = crate::rank::load_rankers(&s.rankers, &[])?;
     if s.train.enabled {
         rankers.push(
             train_cell_model(s, &ds, observation.clone(), &dir.join("model"))
