@@ -3,8 +3,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-mod common;
-use common::{sgdor, stderr, tree};
+use crate::common::{sgdor, stderr, tree};
 
 fn generate(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["generate", "--scenes", "4", "--seed", "7", "--out", out.to_str().unwrap()];

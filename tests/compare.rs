@@ -3,8 +3,7 @@
 
 use std::collections::HashMap;
 
-mod common;
-use common::{dataset, sgdor};
+use crate::common::{dataset, sgdor};
 
 fn table(path: &std::path::Path) -> Vec<HashMap<String, String>> {
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

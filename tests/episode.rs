@@ -15,8 +15,8 @@ use sgdor::sim::measure::Renderer;
 use sgdor::sim::push::PushParams;
 use sgdor::sim::{PhysicsOptions, Robot, SimScene};
 
-mod common;
-use common::{dataset, one_leaf_scene, sgdor, stderr, tree};
+use crate::common;
+use crate::common::{dataset, one_leaf_scene, sgdor, stderr, tree};
 
 /// [`one_leaf_scene`] with a second leaf: the first leaf's mirror image about the plane of the
 /// stem and the fruit, so the two hang over the fruit from either side.

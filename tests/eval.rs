@@ -6,8 +6,7 @@ use sgdor::rank::eval::{EvalOptions, evaluate};
 use std::path::Path;
 use std::process::Command;
 
-mod common;
-use common::dataset;
+use crate::common::dataset;
 
 fn opts(dir: &Path, rankers: &[&str]) -> EvalOptions {
     EvalOptions {

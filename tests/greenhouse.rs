@@ -7,8 +7,7 @@ use sgdor::plant::{OrganClass, OrganParams, Scene, generate_scene};
 use std::path::Path;
 use std::process::Output;
 
-mod common;
-use common::{sgdor, stderr, tree};
+use crate::common::{sgdor, stderr, tree};
 
 fn greenhouse_scenes() -> Vec<Scene> {
     let cfg = Preset::Greenhouse.config().plant;

@@ -8,8 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-mod common;
-use common::{sgdor, stderr};
+use crate::common::{sgdor, stderr};
 
 const CONFIG: &str = "[plant.row]\nrows = 1\nstems_per_row = [2, 3]\n";
 

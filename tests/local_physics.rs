@@ -2,7 +2,7 @@
 //! (when it reaches a large settled island), keeps every handle valid, and on the default canopy
 //! gives the whole-scene trials bit for bit.
 
-mod common;
+use crate::common;
 
 use parry3d::math::{Rotation, Vec3};
 use sgdor::dataset::load_scene;

@@ -14,8 +14,8 @@ use sgdor::sim::mujoco::{FingerDrive, MjOptions, MjScene, MjSettle};
 use sgdor::sim::push::{PushParams, StopReason, execute, plan_push};
 use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene, TrialRun};
 
-mod common;
-use common::{one_leaf_case, one_leaf_scene};
+use crate::common;
+use crate::common::{one_leaf_case, one_leaf_scene};
 
 #[test]
 fn mujoco_single_leaf_push_gains_what_rapier_gains() {

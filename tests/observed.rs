@@ -15,8 +15,7 @@ use sgdor::rank::eval::{EvalOptions, EvalOutput, QueryResult, evaluate};
 use sgdor::rank::{Ranker, SceneInput, baseline::NearestRanker};
 use std::path::{Path, PathBuf};
 
-mod common;
-use common::{sgdor, without, write_observation};
+use crate::common::{sgdor, without, write_observation};
 
 /// One row of two stems: small scenes an observation can see completely.
 fn small_rows() -> GeneratorConfig {

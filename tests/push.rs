@@ -10,8 +10,8 @@ use sgdor::sim::trials::{PushOptions, queries_csv, run_push, trials_csv};
 use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene};
 use std::process::Command;
 
-mod common;
-use common::{dataset, one_leaf_scene, sgdor};
+use crate::common;
+use crate::common::{dataset, one_leaf_scene, sgdor};
 
 #[test]
 fn a_single_leaf_pushed_sideways_clears_its_exclusive_share_and_springs_back() {

@@ -4,8 +4,7 @@
 
 use std::path::Path;
 
-mod common;
-use common::sgdor;
+use crate::common::sgdor;
 
 const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/push-v1");
 

@@ -2,9 +2,7 @@
 //! pushes, deterministic over runs and thread counts, resumable; the push evaluation variant;
 //! the pushability ranker; a training step on the push rank target; bad input.
 
-mod common;
-
-use common::{dataset, sgdor, stderr};
+use crate::common::{dataset, sgdor, stderr};
 use sgdor::dataset::scene_file::{read_push_labels, read_scene_file};
 use sgdor::occlusion::{K, LabelVariant};
 use sgdor::rank::eval::{EvalOptions, evaluate};

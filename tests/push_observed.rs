@@ -8,8 +8,7 @@ use sgdor::sim::trials::{PushOptions, prepare, run_model, trials_csv};
 use sgdor::sim::{PhysicsModel, PushPlan};
 use std::collections::BTreeMap;
 
-mod common;
-use common::{dataset, sgdor, stderr, without, write_observation};
+use crate::common::{dataset, sgdor, stderr, without, write_observation};
 
 type Plans = BTreeMap<(u32, u32, usize, u32), PushPlan>;
 

@@ -10,8 +10,8 @@ use sgdor::sim::soft::{SoftOptions, SoftScene};
 use sgdor::sim::{PhysicsOptions, PushTask, Robot, SimScene, TrialRun};
 use std::collections::HashMap;
 
-mod common;
-use common::{ONE_LEAF, ONE_LEAF_FRUIT, one_leaf_case as case, one_leaf_scene};
+use crate::common;
+use crate::common::{ONE_LEAF, ONE_LEAF_FRUIT, one_leaf_case as case, one_leaf_scene};
 
 const LEAF: u32 = ONE_LEAF;
 const FRUIT: u32 = ONE_LEAF_FRUIT;

@@ -3,8 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-mod common;
-use common::sgdor;
+use crate::common::sgdor;
 
 const SCENARIO: &str = r#"
 name = "t"

@@ -5,8 +5,7 @@
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-mod common;
-use common::{dataset, sgdor};
+use crate::common::{dataset, sgdor};
 
 /// Copies the dataset folder `src` to `dst` (two levels: manifest and scene folders).
 fn copy_dataset(src: &Path, dst: &Path) {

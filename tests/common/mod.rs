@@ -1,4 +1,4 @@
-//! Fixtures shared by the integration tests (`mod common;` in each test file).
+//! Fixtures shared by the integration tests (`mod common;` in tests/integration.rs, `use crate::common` in each test module).
 #![allow(dead_code)]
 
 use parry3d::math::Vec3;
