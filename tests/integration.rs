@@ -1,7 +1,9 @@
 //! The integration tests, linked into one test binary: each file under `tests/` is a module
-//! here instead of a test target of its own (`autotests = false` in Cargo.toml). Twenty-one
-//! binaries each linking the library, libtorch and MuJoCo cost CI about as much as compiling the
-//! tests; one binary links once. Test names read `MODULE::TEST` (`push::…`, `sweep::…`).
+//! here instead of a test target of its own (`autotests = false` in Cargo.toml). Every test
+//! binary links the library, libtorch and MuJoCo: after the library was built, the 21 binaries
+//! took ~98 s of a 2-core machine and this one takes 44 s (`cargo build --release --tests
+//! --timings`, 2026-12-21). nextest still runs every test in a process of its own. Test names
+//! read `MODULE::TEST` (`push::…`, `sweep::…`); `-E 'test(/^push::/)'` selects one file's tests.
 
 mod common;
 
