@@ -409,6 +409,38 @@ fn a_training_sweep_pushes_its_model_and_lets_it_pick_in_episodes() {
 
 #[cfg(feature = "learn")]
 #[test]
+fn a_training_scenario_needs_no_ranker_of_its_own_and_an_untrained_one_does() {
+    let t = tempfile::tempdir().unwrap();
+    let s = t.path().join("t0.toml");
+    let text = |train: bool| {
+        format!(
+            "name = \"t0\"\nseed = 1\nscenes = 3\nval_fraction = 0.34\nrankers = []\n[plant.row]\nrows = 1\nstems_per_row = 2\n[push]\nqueries_per_scene = 2\n[train]\nenabled = {train}\nepochs = 1\n"
+        )
+    };
+    // Without training there is nothing to rank: refused before any cell runs, naming the key.
+    std::fs::write(&s, text(false)).unwrap();
+    let out = t.path().join("refused");
+    let o = sgdor(&["sweep", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("field `rankers`: name at least one ranker"), "{err}");
+    assert!(!out.join("cells").exists());
+    // Training: the cell's model is evaluated and pushed alone, beside the sim-oracle.
+    std::fs::write(&s, text(true)).unwrap();
+    let out = t.path().join("out");
+    sweep(&s, &out, &[]);
+    let cell = sgdor::sweep::CELL_RANKER;
+    let eval = csv_maps(&out.join("eval.csv"));
+    assert!(!eval.is_empty() && eval.iter().all(|r| r["ranker"] == cell), "{eval:?}");
+    let summary = csv_maps(&out.join("summary.csv"));
+    let names: Vec<&str> = summary.iter().map(|r| r["ranker"].as_str()).collect();
+    assert_eq!(names, ["sim-oracle", cell]);
+    let pairs = csv_maps(&out.join("pairs.csv"));
+    assert!(pairs.iter().any(|r| r["ranker_a"] == "sim-oracle" && r["ranker_b"] == cell && r["metric"] == "gain@1"));
+}
+
+#[cfg(feature = "learn")]
+#[test]
 fn a_training_sweep_checks_its_init_model_before_any_cell_runs() {
     let t = tempfile::tempdir().unwrap();
     let s = t.path().join("ti.toml");

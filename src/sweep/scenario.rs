@@ -355,7 +355,8 @@ pub struct Scenario {
     /// Label variants to evaluate against (the first is the push benchmark's ground truth).
     #[serde(default = "zbuf")]
     pub variants: Vec<String>,
-    /// Rankers (any `--ranker` name, `model:PATH` and `csv:PATH` included).
+    /// Rankers (any `--ranker` name, `model:PATH` and `csv:PATH` included). May be empty when
+    /// the scenario trains: each cell then ranks with its own model (`model:cell`) alone.
     pub rankers: Vec<String>,
     /// Generator preset (`default` or `greenhouse`) that `[plant]` and `[cloud]` override key by
     /// key. Resolved when the file is read ([`apply_preset`]) and not written back, so cells
@@ -593,14 +594,24 @@ impl Scenario {
         generate.val_fraction = self.val_fraction;
         generate.validate().map_err(keyed)?;
         let p = &self.push;
-        p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None).validate().map_err(keyed)?;
+        // A training cell also ranks with its own model, so a training scenario needs no ranker
+        // of its own. The folder is only a name here; the cell checks it once it has trained.
+        let cell_model: Vec<crate::rank::NamedModel> = if self.train.enabled {
+            vec![crate::rank::NamedModel { name: super::CELL_RANKER.to_string(), dir: std::path::PathBuf::new() }]
+        } else {
+            Vec::new()
+        };
+        let mut push = p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None);
+        push.models = cell_model.clone();
+        push.validate().map_err(keyed)?;
         if p.enabled {
             crate::sim::PhysicsModel::new(p.backend, p.leaf_model)
                 .and_then(|m| m.check_primitive(p.primitive.unwrap_or(m.default_primitive())))
                 .map_err(keyed)?;
         }
         if self.episode.enabled {
-            let o = self.episode.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None, p);
+            let mut o = self.episode.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None, p);
+            o.models = cell_model;
             o.validate().map_err(|e| anyhow::anyhow!("field `episode`: {e:#}"))?;
         }
         if self.train.epochs == Some(0) {
