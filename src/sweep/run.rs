@@ -12,7 +12,6 @@ use crate::metrics::Estimate;
 use crate::metrics::bootstrap_mean_ci95;
 use crate::metrics::paired::{PairRow, PairedOptions, QueryValues, RankerQueries, pair_rows, separated_pairs};
 use crate::occlusion::LabelVariant;
-use crate::rank::NamedModel;
 use crate::rank::eval::{EvalOptions, EvalRow, evaluate_rankers};
 use crate::sim::trials::{PAIR_METRICS, QueryRecord, TrialRow, pairs_csv, queries_csv, run_push, trials_csv};
 use crate::util::csv_rows::{Columns, RowWriter, read_csv, read_rows};
@@ -337,11 +336,7 @@ fn run_cell(cell: &Cell, out: &Path, shared: &SharedDatasets) -> Result<()> {
     write_atomic(&dir.join("eval_queries.csv"), &q_w.finish()?)?;
     // A training cell pushes with its model too (and lets it pick in episodes), under the name
     // its evaluation rows carry.
-    let models: Vec<NamedModel> = if s.train.enabled {
-        vec![NamedModel { name: CELL_RANKER.to_string(), dir: dir.join("model") }]
-    } else {
-        Vec::new()
-    };
+    let models = s.cell_models(dir.join("model"));
     if s.push.enabled {
         let mut opts = s.push.options(ds.clone(), s.rankers.clone(), variants[0], s.robot.as_ref().map(PathBuf::from));
         opts.models = models.clone();

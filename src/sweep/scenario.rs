@@ -533,6 +533,17 @@ impl TrainSettings {
 }
 
 impl Scenario {
+    /// What a cell ranks with beside [`Self::rankers`] in its push benchmark and episodes: its
+    /// trained model (checkpoint folder `model_dir`) as [`super::CELL_RANKER`] when the scenario
+    /// trains, else nothing.
+    pub fn cell_models(&self, model_dir: std::path::PathBuf) -> Vec<crate::rank::NamedModel> {
+        if self.train.enabled {
+            vec![crate::rank::NamedModel { name: super::CELL_RANKER.to_string(), dir: model_dir }]
+        } else {
+            Vec::new()
+        }
+    }
+
     /// Estimated work of one cell, in default-scene equivalents: generating its dataset
     /// ([`crate::limits::dataset_work`]) plus its push trials ([`crate::limits::push_trials`])
     /// plus its episodes' pushes ([`crate::limits::episode_pushes`]).
@@ -596,11 +607,7 @@ impl Scenario {
         let p = &self.push;
         // A training cell also ranks with its own model, so a training scenario needs no ranker
         // of its own. The folder is only a name here; the cell checks it once it has trained.
-        let cell_model: Vec<crate::rank::NamedModel> = if self.train.enabled {
-            vec![crate::rank::NamedModel { name: super::CELL_RANKER.to_string(), dir: std::path::PathBuf::new() }]
-        } else {
-            Vec::new()
-        };
+        let cell_model = self.cell_models(std::path::PathBuf::new());
         let mut push = p.options(std::path::PathBuf::new(), self.rankers.clone(), variants[0], None);
         push.models = cell_model.clone();
         push.validate().map_err(keyed)?;
