@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""Where a model's top pick gains less than oracle-exclusive's (README, "Where the models lose").
+"""Where a ranker's top pick gains less than oracle-exclusive's (README, "Where the models lose").
 
 Usage: losses.py PUSH_OUT_DIR   (the folder `sgdor push` wrote: queries.csv[.gz], trials.csv)
-For each model ranker, over the queries where its gain@1 is below oracle-exclusive's, counts
-picks with no trial (no push could be planned: gain 0), picks whose push exclusive is below that
-of oracle-exclusive's pick, and picks with at least that exclusive.
+For each ranker but oracle-exclusive and sim-oracle, over the queries where its gain@1 is below
+oracle-exclusive's, counts picks with no trial (no push could be planned: gain 0), picks whose push
+exclusive is below that of oracle-exclusive's pick, and picks with at least that exclusive.
 """
 import csv, gzip, os, sys
 
@@ -21,7 +21,7 @@ for r in rows("queries.csv"):
 oe = by["oracle-exclusive"]
 top = lambda r: r["picks"].split(";")[0]
 for name, m in by.items():
-    if not name.startswith("model:"):
+    if name in ("oracle-exclusive", "sim-oracle"):
         continue
     lose = [q for q in oe if float(oe[q]["gain1"]) > float(m[q]["gain1"])]
     no_trial = lower = not_lower = 0
