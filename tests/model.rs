@@ -625,9 +625,11 @@ fn the_shipped_checkpoint_loads() {
     assert_eq!(m.net.cfg, ModelConfig::cpu(), "models/sgdor-cpu no longer matches the cpu preset");
     let h = std::fs::read_to_string(dir.join("history.csv")).unwrap();
     assert_eq!(h.lines().count(), m.net.cfg.train.epochs + 1);
-    // The far-field checkpoint is the cpu preset with the switch on.
-    let far = Model::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models/sgdor-cpu-aisle-far")).unwrap();
+    // The far-field checkpoints are the cpu preset with the switch on.
     let mut want = ModelConfig::cpu();
     want.occlusion.far_field = true;
-    assert_eq!(far.net.cfg, want, "models/sgdor-cpu-aisle-far no longer matches the cpu preset with far_field");
+    for name in ["sgdor-cpu-aisle-far", "sgdor-cpu-aisle-both"] {
+        let far = Model::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models").join(name)).unwrap();
+        assert_eq!(far.net.cfg, want, "models/{name} no longer matches the cpu preset with far_field");
+    }
 }
